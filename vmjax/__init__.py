@@ -1,0 +1,35 @@
+"""vmjax: a differentiable 2D vertex model of epithelial wound healing, in JAX.
+
+Public API (everything else is private):
+
+- networks: `hexagonal_tissue`, `voronoi_tissue`, `make_wound`, `Tissue`, `load_tissue`;
+- physics: `Params`, `energy`, `forces`;
+- dynamics: `simulate` -> `SimResult`, `relax`, `replay` -> `ReplayResult` (differentiable);
+- `theory`: the mean-field theory of the paper.
+"""
+
+from . import _config as _config  # noqa: F401  (enables float64)
+from ._energy import energy as energy
+from ._energy import forces as forces
+from ._params import Params as Params
+from ._replay import ReplayResult as ReplayResult
+from ._replay import replay as replay
+from ._simulate import REFERENCE as REFERENCE
+from ._simulate import SimResult as SimResult
+from ._simulate import relax as relax
+from ._simulate import simulate as simulate
+from ._topology import Topology as Topology
+from ._topology import tissue_topology as tissue_topology
+from .mesh import MalformedNetworkError as MalformedNetworkError
+from .mesh import Tissue as Tissue
+from .mesh import hexagonal_tissue as hexagonal_tissue
+from .mesh import load_tissue as load_tissue
+from .mesh import make_wound as make_wound
+from .mesh import voronoi_tissue as voronoi_tissue
+
+from ._version import __version__ as __version__
+
+try:  # the theory module is optional at import time only while it is being built
+    from . import theory as theory
+except ImportError:  # pragma: no cover
+    pass

@@ -1,0 +1,158 @@
+"""Jitted pieces of the dynamics: the vector field, wound observables and one diffrax segment.
+
+Everything here is pure JAX and runs under `jit`; the host loop that strings segments together
+and performs topology changes lives in `_simulate.py`.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from ._energy import energy_xy
+from ._params import Params
+from ._topology import Topology
+
+# Incremented each time `_segment` is traced: the tests use it to check that T1s (which change
+# topology values, not shapes) never recompile.
+TRACE_COUNT = 0
+
+
+def vector_field(t, y, args):
+    """Overdamped dynamics (Eq. 4): dr/dt = -dF/dr on mobile vertices, `y` of shape (2, V)."""
+    topo, params = args[0], args[1]
+    return -jax.grad(energy_xy)(y, topo, params) * topo.mobile
+
+
+def wound_polygon_measures(y, wound_idx, wound_scale):
+    """Area and perimeter (units of sqrt(mean A0)) of the wound from its padded vertex list.
+
+    `wound_idx` lists the wound's vertices in order, padded by repeating its first vertex, so the
+    padding adds zero-length edges and zero shoelace terms. This is much cheaper per step than the
+    full face sums, which is why the events use it.
+    """
+    a = y[:, wound_idx]
+    b = jnp.roll(a, -1, axis=1)
+    area = 0.5 * jnp.sum(a[0] * b[1] - a[1] * b[0])
+    d = b - a
+    d2 = d[0] ** 2 + d[1] ** 2
+    ok = d2 > 0
+    perim = jnp.sum(jnp.where(ok, jnp.sqrt(jnp.where(ok, d2, 1.0)), 0.0))
+    return area, perim * wound_scale
+
+
+class SegmentConfig(eqx.Module):
+    """Static configuration of one integration segment (hashable; part of the jit cache key)."""
+
+    solver: diffrax.AbstractSolver
+    controller: diffrax.AbstractStepSizeController
+    dt0: float | None
+    max_steps: int
+    measure: str  # "area" or "perimeter"
+    closure_ratio: float
+    open_ratio: float
+    use_t1: bool
+    watch_wound: bool
+    n_snapshots: int
+
+
+def _observables(t, y, args):
+    topo, params, wound_idx = args
+    area, perim = wound_polygon_measures(y, wound_idx, topo.wound_scale)
+    return jnp.stack([area, perim, energy_xy(y, topo, params)])
+
+
+def segment_impl(cfg: SegmentConfig, y0, t0, t1, topo: Topology, params: Params, wound_idx,
+                 m0, l_min, ts_save, ts_snap):
+    """Integrate from `t0` towards `t1`, stopping early on a T1 candidate, closure or opening.
+
+    **Returns:** a dict with the final time and state, the saved observables at
+    `clip(ts_save, t0, t1)` (wound area, perimeter, energy; `inf` after an early stop), the
+    snapshots, the event mask `(t1, closed, opened)`, the diffrax result and the step count.
+    """
+    global TRACE_COUNT
+    TRACE_COUNT += 1
+    args = (topo, params, wound_idx)
+    conds, directions = [], []
+    if cfg.use_t1:
+        l2 = l_min * l_min
+
+        def t1_cond(t, y, args, **kwargs):
+            e = args[0].edges
+            d = y[:, e[:, 1]] - y[:, e[:, 0]]
+            return jnp.any(args[0].t1_ok & (d[0] * d[0] + d[1] * d[1] < l2))
+
+        conds.append(t1_cond)
+        directions.append(None)
+    if cfg.watch_wound:
+        k = 0 if cfg.measure == "area" else 1
+
+        # Event values in the default float type (float64 under x64) even for a float32 state:
+        # diffrax's root finder pairs them with Python-float constants, whose dtypes must match.
+        ftype = jnp.result_type(float)
+
+        def closed_cond(t, y, args, **kwargs):
+            m = wound_polygon_measures(y, args[2], args[0].wound_scale)[k]
+            return (m - cfg.closure_ratio * m0).astype(ftype)
+
+        def opened_cond(t, y, args, **kwargs):
+            m = wound_polygon_measures(y, args[2], args[0].wound_scale)[k]
+            return (m - cfg.open_ratio * m0).astype(ftype)
+
+        conds += [closed_cond, opened_cond]
+        directions += [False, True]
+    event = None
+    if conds:
+        event = diffrax.Event(
+            tuple(conds),
+            root_finder=optx.Newton(rtol=1e-10, atol=1e-10),
+            direction=tuple(directions),
+        )
+    subs = [
+        diffrax.SubSaveAt(ts=jnp.clip(ts_save, t0, t1), fn=_observables),
+        diffrax.SubSaveAt(t1=True),
+    ]
+    if cfg.n_snapshots:
+        subs.append(diffrax.SubSaveAt(ts=jnp.clip(ts_snap, t0, t1)))
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(lambda t, y, a: vector_field(t, y, a)),
+        cfg.solver,
+        t0,
+        t1,
+        cfg.dt0,
+        y0,
+        args=args,
+        saveat=diffrax.SaveAt(subs=subs),
+        stepsize_controller=cfg.controller,
+        event=event,
+        max_steps=cfg.max_steps,
+        throw=False,
+    )
+    n_ev = len(conds)
+    mask = sol.event_mask if event is not None else ()
+    mask = tuple(mask) if n_ev else ()
+    full_mask = [jnp.array(False)] * 3
+    j = 0
+    if cfg.use_t1:
+        full_mask[0] = mask[j]
+        j += 1
+    if cfg.watch_wound:
+        full_mask[1] = mask[j]
+        full_mask[2] = mask[j + 1]
+    y_end = sol.ys[1][-1]
+    return dict(
+        t_end=sol.ts[1][-1],
+        y=y_end,
+        obs_end=_observables(None, y_end, args),
+        obs=sol.ys[0],
+        snaps=sol.ys[2] if cfg.n_snapshots else jnp.zeros((0,)),
+        mask=jnp.stack(full_mask),
+        result=sol.result._value,
+        n_steps=sol.stats["num_steps"],
+    )
+
+
+segment = eqx.filter_jit(segment_impl)

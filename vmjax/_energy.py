@@ -1,0 +1,89 @@
+"""The free energy (Eq. 3) as a pure function of vertex positions; forces by `jax.grad`."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ._params import Params
+from ._topology import Topology, tissue_topology
+
+__all__ = ["energy", "energy_xy", "forces", "face_geometry", "safe_norm"]
+
+
+def safe_norm(d: Float[Array, "... 2"]) -> Float[Array, "..."]:
+    """Euclidean norm with a finite (zero) gradient at zero length.
+
+    The double `where` keeps the NaN of `d/|d|` at `d = 0` out of both branches of the gradient
+    (as in `jax_md.space.distance`): a zero-length edge, which occurs right at a T1, gives finite
+    forces.
+    """
+    d2 = jnp.sum(d * d, axis=-1)
+    ok = d2 > 0
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, d2, 1.0)), 0.0)
+
+
+def face_geometry(xy: Float[Array, "2 V"], topo: Topology):
+    """Signed areas and perimeters of all faces (cells, wound, dummy), in the units of `xy`.
+
+    Each unique edge `(a, b)` contributes its shoelace term `x_a y_b - x_b y_a` to the face on
+    its left and minus that to the face on its right, and its length to both.
+
+    Positions are coordinate-major, `(2, V)`: the gathers then produce contiguous rows of x and
+    of y, which measured about 10% faster than `(V, 2)` on a CPU (benchmarks/README.md).
+
+    **Returns:** `(areas, perimeters)`, each of shape `(C + 2,)`.
+    """
+    a = xy[:, topo.edges[:, 0]]
+    b = xy[:, topo.edges[:, 1]]
+    cross = a[0] * b[1] - a[1] * b[0]
+    d = b - a
+    d2 = d[0] * d[0] + d[1] * d[1]
+    ok = d2 > 0
+    # Safe norm: finite gradient at a zero-length edge (see `safe_norm`).
+    length = jnp.where(ok, jnp.sqrt(jnp.where(ok, d2, 1.0)), 0.0)
+    nf = topo.n_faces
+    seg = jax.ops.segment_sum
+    area = 0.5 * (seg(cross, topo.left, num_segments=nf) - seg(cross, topo.right, num_segments=nf))
+    perim = seg(length, topo.left, num_segments=nf) + seg(length, topo.right, num_segments=nf)
+    return area, perim
+
+
+def energy_xy(xy, topo: Topology, params: Params):
+    """`energy` on coordinate-major positions `(2, V)` and a `Topology` (the jitted kernel)."""
+    area, perim = face_geometry(xy, topo)
+    c = topo.n_cells
+    a = area[:c] * topo.inv_A0
+    p = perim[:c] * topo.inv_sqrt_A0
+    cells = 0.5 * params.k * (a - 1.0) ** 2 + 0.5 * params.gamma * (p - params.p0) ** 2
+    return jnp.sum(cells) + params.lambda_w * perim[c] * topo.wound_scale
+
+
+def energy(vertices, tissue, params: Params) -> Float[Array, ""]:
+    """Dimensionless free energy of the vertex model (Eq. 3; per-cell moduli as in Eq. 1).
+
+        F = sum_c [ k_c/2 (A_c/A0_c - 1)^2 + gamma_c/2 (P_c/sqrt(A0_c) - p0_c)^2 ]
+            + lambda_W P_W / sqrt(mean A0)
+
+    The wound is a face with no elasticity, only the line tension lambda_W on its perimeter.
+
+    **Arguments:**
+
+    - `vertices`: `(V, 2)` vertex positions.
+    - `tissue`: a `Tissue` (host network; converted on each call, so outside `jit`) or a
+      `Topology` (padded device arrays; use this inside `jit`, `grad` and `vmap`).
+    - `params`: a `Params`.
+
+    **Returns:** the scalar free energy, in units of K A0^2.
+    """
+    topo = tissue if isinstance(tissue, Topology) else tissue_topology(tissue)
+    x = jnp.asarray(vertices, dtype=topo.inv_A0.dtype)
+    return energy_xy(x.T, topo, params)
+
+
+def forces(vertices, tissue, params: Params) -> Float[Array, "V 2"]:
+    """Forces `-dF/dr` on every vertex, from `jax.grad` of `energy` (fixed vertices get 0)."""
+    topo = tissue if isinstance(tissue, Topology) else tissue_topology(tissue)
+    x = jnp.asarray(vertices, dtype=topo.inv_A0.dtype)
+    return -jax.grad(energy_xy)(x.T, topo, params).T * topo.mobile[:, None]
