@@ -10,7 +10,9 @@ def tree_allclose(a, b, rtol=1e-8, atol=1e-10):
     la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
     if len(la) != len(lb):
         return False
-    return all(np.allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol) for x, y in zip(la, lb))
+    return all(
+        np.allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol) for x, y in zip(la, lb)
+    )
 
 
 def central_difference(f, x, eps=1e-6):
@@ -30,7 +32,10 @@ def central_difference(f, x, eps=1e-6):
 def perturbed(tissue, scale=0.02, seed=0):
     """The tissue with its mobile vertices displaced by uniform noise of amplitude `scale`."""
     rng = np.random.default_rng(seed)
-    x = tissue.vertices + scale * rng.uniform(-1, 1, tissue.vertices.shape) * (~tissue.fixed)[:, None]
+    x = (
+        tissue.vertices
+        + scale * rng.uniform(-1, 1, tissue.vertices.shape) * (~tissue.fixed)[:, None]
+    )
     return tissue.with_vertices(x)
 
 

@@ -120,7 +120,7 @@ def test_t1s_keep_network_valid_and_do_not_recompile(voronoi_wound):
         # At p0 = 3.9 a cell can fold over in the dynamics itself; T1s keep the topology valid
         # (the geometric checks after each T1 are in test_remodel.py).
         res.final.validate(geometry=False)
-        for _, kind, verts in res.t1_events:
+        for _, kind, _verts in res.t1_events:
             assert kind in ("t1", "collapse")
 
 

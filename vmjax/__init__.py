@@ -20,14 +20,13 @@ from ._simulate import relax as relax
 from ._simulate import simulate as simulate
 from ._topology import Topology as Topology
 from ._topology import tissue_topology as tissue_topology
+from ._version import __version__ as __version__
 from .mesh import MalformedNetworkError as MalformedNetworkError
 from .mesh import Tissue as Tissue
 from .mesh import hexagonal_tissue as hexagonal_tissue
 from .mesh import load_tissue as load_tissue
 from .mesh import make_wound as make_wound
 from .mesh import voronoi_tissue as voronoi_tissue
-
-from ._version import __version__ as __version__
 
 try:  # the theory module is optional at import time only while it is being built
     from . import theory as theory

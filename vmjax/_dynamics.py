@@ -24,7 +24,7 @@ TRACE_COUNT = 0
 def vector_field(t, y, args):
     """Overdamped dynamics (Eq. 4): dr/dt = -dF/dr on mobile vertices, `y` of shape (2, V)."""
     topo, params = args[0], args[1]
-    return -jax.grad(energy_xy)(y, topo, params) * topo.mobile
+    return -jax.grad(energy_xy)(y, topo, params) * topo.mobile[None, :]
 
 
 def wound_polygon_measures(y, wound_idx, wound_scale):
@@ -65,8 +65,19 @@ def _observables(t, y, args):
     return jnp.stack([area, perim, energy_xy(y, topo, params)])
 
 
-def segment_impl(cfg: SegmentConfig, y0, t0, t1, topo: Topology, params: Params, wound_idx,
-                 m0, l_min, ts_save, ts_snap):
+def segment_impl(
+    cfg: SegmentConfig,
+    y0,
+    t0,
+    t1,
+    topo: Topology,
+    params: Params,
+    wound_idx,
+    m0,
+    l_min,
+    ts_save,
+    ts_snap,
+):
     """Integrate from `t0` towards `t1`, stopping early on a T1 candidate, closure or opening.
 
     **Returns:** a dict with the final time and state, the saved observables at
@@ -105,10 +116,12 @@ def segment_impl(cfg: SegmentConfig, y0, t0, t1, topo: Topology, params: Params,
         conds += [closed_cond, opened_cond]
         directions += [False, True]
     event = None
+    root_tol = 1e-10 if y0.dtype == jnp.float64 else 1e-5
     if conds:
         event = diffrax.Event(
             tuple(conds),
-            root_finder=optx.Newton(rtol=1e-10, atol=1e-10),
+            # Event times to ~1e-10 in float64; float32 cannot resolve better than ~1e-6.
+            root_finder=optx.Newton(rtol=root_tol, atol=root_tol),
             direction=tuple(directions),
         )
     subs = [

@@ -12,7 +12,7 @@ from ._topology import Topology, tissue_topology
 __all__ = ["energy", "energy_xy", "forces", "face_geometry", "safe_norm"]
 
 
-def safe_norm(d: Float[Array, "... 2"]) -> Float[Array, "..."]:
+def safe_norm(d: Float[Array, "... 2"]) -> Float[Array, ...]:
     """Euclidean norm with a finite (zero) gradient at zero length.
 
     The double `where` keeps the NaN of `d/|d|` at `d = 0` out of both branches of the gradient

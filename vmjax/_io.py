@@ -52,9 +52,9 @@ def write_result(result, out_dir, figures: bool = True) -> dict[str, str]:
         initial_vertices=result.initial.vertices,
         final_vertices=result.final.vertices,
         t1_times=np.array([e[0] for e in result.t1_events], dtype=float),
-        t1_vertices=np.array(
-            [list(e[2])[:2] for e in result.t1_events], dtype=np.int64
-        ).reshape(-1, 2),
+        t1_vertices=np.array([list(e[2])[:2] for e in result.t1_events], dtype=np.int64).reshape(
+            -1, 2
+        ),
         snapshot_times=np.array([s[0] for s in result.snapshots], dtype=float),
     )
     for i, (_, tis) in enumerate(result.snapshots):

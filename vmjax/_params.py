@@ -83,8 +83,11 @@ class Params(eqx.Module):
 
     def astype(self, dtype) -> Params:
         """The same parameters as arrays of `dtype` (numpy for concrete values, else JAX)."""
-        conv = np.asarray if all(_is_concrete(getattr(self, n)) for n in
-                                 ("gamma", "p0", "lambda_w", "k")) else jnp.asarray
+        conv = (
+            np.asarray
+            if all(_is_concrete(getattr(self, n)) for n in ("gamma", "p0", "lambda_w", "k"))
+            else jnp.asarray
+        )
         return Params(
             gamma=conv(self.gamma, dtype),
             p0=conv(self.p0, dtype),
@@ -102,4 +105,3 @@ def check_per_cell(params: Params, n_cells: int) -> None:
             raise ValueError(
                 f"{name} must be a scalar or have one value per cell ({n_cells}), got shape {shape}"
             )
-

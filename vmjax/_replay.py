@@ -80,8 +80,14 @@ def replay(
     ts = jnp.asarray(result.t if ts is None else ts, dtype=dtype)
     plan = _plan(result)
     t_end = float(result.schedule[-1].t1) if result.schedule else 0.0
-    static = _Static(solver, controller, result.initial.n_cells, int(max_steps), adjoint,
-                     float(cfg["dt"]) if fixed_step else None)
+    static = _Static(
+        solver,
+        controller,
+        result.initial.n_cells,
+        int(max_steps),
+        adjoint,
+        float(cfg["dt"]) if fixed_step else None,
+    )
     y, out = _replay_scan(static, plan, params, y0, ts, jnp.asarray(t_end, dtype))
     return ReplayResult(
         t=ts,

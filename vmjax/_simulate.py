@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -252,6 +253,9 @@ def simulate(
         raise ValueError(f"dtype must be 'float64' or 'float32', got {dtype!r}")
     check_per_cell(params, tissue.n_cells)
     np_dtype = np.float64 if dtype == "float64" else np.float32
+    # float32 runs trace and run with x64 off, so that diffrax's internals (times, event root
+    # finding) are float32 too rather than silently promoting the state back to float64.
+    precision = jax.enable_x64(False) if dtype == "float32" else contextlib.nullcontext()
     solver_obj, controller = _make_solver(solver, rtol, atol, dt)
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
     if fixed_step:
@@ -293,10 +297,9 @@ def simulate(
     # The save grid is padded to a power of two (with t_max) so that runs of different lengths
     # share one compilation; the padding is dropped on the host.
     n_pad = max(16, 1 << int(np.ceil(np.log2(len(grid)))))
-    # Times stay float64 even for a float32 state (diffrax's event code needs one time dtype).
-    j_ts = np.full(n_pad, t_max, dtype=np.float64)
+    j_ts = np.full(n_pad, t_max, dtype=np_dtype)
     j_ts[: len(grid)] = grid
-    j_snap = np.asarray(snap if snap.size else np.zeros(1), dtype=np.float64)
+    j_snap = np.asarray(snap if snap.size else np.zeros(1), dtype=np_dtype)
     j_m0 = np.asarray(m0, dtype=np_dtype)
     j_lmin = np.asarray(l_min, dtype=np_dtype)
 
@@ -314,20 +317,21 @@ def simulate(
         wound_sides = len(net.wound)
         seg_wound = tuple(net.wound)
         wound_idx = _wound_index(net.wound, w_cap)
-        out = _dynamics.segment(
-            cfg,
-            np.ascontiguousarray(x.T, dtype=np_dtype),
-            np.asarray(t, dtype=np.float64),
-            np.asarray(t_max, dtype=np.float64),
-            topo,
-            jparams,
-            wound_idx,
-            j_m0,
-            j_lmin,
-            j_ts,
-            j_snap,
-        )
-        out = jax.device_get(out)
+        with precision:
+            out = _dynamics.segment(
+                cfg,
+                np.ascontiguousarray(x.T, dtype=np_dtype),
+                np.asarray(t, dtype=np_dtype),
+                np.asarray(t_max, dtype=np_dtype),
+                topo,
+                jparams,
+                wound_idx,
+                j_m0,
+                j_lmin,
+                j_ts,
+                j_snap,
+            )
+            out = jax.device_get(out)
         t_end = float(out["t_end"])
         obs_end = np.asarray(out["obs_end"], dtype=np.float64)
         y = np.array(out["y"], dtype=np.float64).T.copy()
@@ -458,11 +462,11 @@ def net_used(net: Network, n: int) -> np.ndarray:
 def _failure_message(result: int, y: np.ndarray) -> str:
     if not np.all(np.isfinite(y)):
         return "NaN or infinite vertex positions: the integration diverged"
-    for name in ("max_steps_reached", "max_steps_rejected", "dt_min_reached"):
-        r = getattr(diffrax.RESULTS, name, None)
-        if r is not None and int(r._value) == result:
-            return f"solver failed: {name.replace('_', ' ')} (raise max_steps or loosen rtol)"
-    return f"solver failed (diffrax result code {result})"
+    try:
+        message = diffrax.RESULTS._index_to_message[result]
+    except (AttributeError, IndexError):
+        message = f"diffrax result code {result}"
+    return f"solver failed: {message}"
 
 
 def _remodel(net: Network, x: np.ndarray, l_min, l_new, t, events, ops) -> None:

@@ -78,7 +78,9 @@ def _directed_edges(faces: list[list[int]]):
     face = np.repeat(np.arange(len(faces)), sizes)
     start = np.cumsum(sizes) - sizes
     pos = np.arange(a.size) - np.repeat(start, sizes)
-    nxt = np.where(pos + 1 < np.repeat(sizes, sizes), np.arange(a.size) + 1, np.repeat(start, sizes))
+    nxt = np.where(
+        pos + 1 < np.repeat(sizes, sizes), np.arange(a.size) + 1, np.repeat(start, sizes)
+    )
     return a, a[nxt], face, sizes
 
 

@@ -61,54 +61,117 @@ def _add_simulate(sub):
             "gamma=1.429, p0=3.5, lambda_W=0.5, which closes near t=5."
         ),
     )
-    p.add_argument("--network", default="hex",
-                   help="'hex' (regular hexagons), 'voronoi' (irregular) or the path of a "
-                   "network file written by Tissue.save (default hex)")
+    p.add_argument(
+        "--network",
+        default="hex",
+        help="'hex' (regular hexagons), 'voronoi' (irregular) or the path of a "
+        "network file written by Tissue.save (default hex)",
+    )
     p.add_argument("--rows", type=_positive_int("--rows"), default=15, help="hex rows (15)")
     p.add_argument("--cols", type=_positive_int("--cols"), default=15, help="hex columns (15)")
-    p.add_argument("--n-cells", type=_positive_int("--n-cells"), default=225,
-                   help="voronoi: number of cells (225)")
+    p.add_argument(
+        "--n-cells",
+        type=_positive_int("--n-cells"),
+        default=225,
+        help="voronoi: number of cells (225)",
+    )
     p.add_argument("--seed", type=int, default=0, help="voronoi: random seed (0)")
     p.add_argument("--lloyd", type=int, default=5, help="voronoi: Lloyd iterations (5)")
-    p.add_argument("--preferred-area", choices=("mean", "own"), default="mean",
-                   help="voronoi: A0 = mean cell area (default) or each cell's own area")
-    p.add_argument("--wound-cells", type=int, default=1,
-                   help="N_W, cells removed at the centre (1; 0 for no wound)")
-    p.add_argument("--gamma", type=_finite_float("--gamma"), default=1.429,
-                   help="perimeter stiffness gamma (1.429)")
-    p.add_argument("--p0", type=_finite_float("--p0"), default=3.5,
-                   help="target shape index p0 (3.5)")
-    p.add_argument("--lambda-w", type=_finite_float("--lambda-w"), default=None,
-                   help="wound line tension lambda_W (0.5)")
-    p.add_argument("--lambda-ps", type=_finite_float("--lambda-ps"), default=None,
-                   help="purse-string tension instead: lambda_W = lambda_ps + gamma p0")
-    p.add_argument("--t-max", type=_finite_float("--t-max"), default=10.0,
-                   help="final time in tau_mu (10)")
+    p.add_argument(
+        "--preferred-area",
+        choices=("mean", "own"),
+        default="mean",
+        help="voronoi: A0 = mean cell area (default) or each cell's own area",
+    )
+    p.add_argument(
+        "--wound-cells",
+        type=int,
+        default=1,
+        help="N_W, cells removed at the centre (1; 0 for no wound)",
+    )
+    p.add_argument(
+        "--gamma",
+        type=_finite_float("--gamma"),
+        default=1.429,
+        help="perimeter stiffness gamma (1.429)",
+    )
+    p.add_argument(
+        "--p0", type=_finite_float("--p0"), default=3.5, help="target shape index p0 (3.5)"
+    )
+    p.add_argument(
+        "--lambda-w",
+        type=_finite_float("--lambda-w"),
+        default=None,
+        help="wound line tension lambda_W (0.5)",
+    )
+    p.add_argument(
+        "--lambda-ps",
+        type=_finite_float("--lambda-ps"),
+        default=None,
+        help="purse-string tension instead: lambda_W = lambda_ps + gamma p0",
+    )
+    p.add_argument(
+        "--t-max", type=_finite_float("--t-max"), default=10.0, help="final time in tau_mu (10)"
+    )
     t1 = p.add_mutually_exclusive_group()
-    t1.add_argument("--t1", dest="t1", action="store_true", default=True,
-                    help="perform T1 transitions (default)")
+    t1.add_argument(
+        "--t1",
+        dest="t1",
+        action="store_true",
+        default=True,
+        help="perform T1 transitions (default)",
+    )
     t1.add_argument("--no-t1", dest="t1", action="store_false", help="switch T1s off")
-    p.add_argument("--l-min", type=_finite_float("--l-min"), default=None,
-                   help="T1 threshold length (0.0282)")
-    p.add_argument("--l-new", type=_finite_float("--l-new"), default=None,
-                   help="length of the new edge after a T1 (0.0489)")
-    p.add_argument("--solver", choices=("bosh3", "tsit5", "euler"), default=None,
-                   help="integrator (bosh3: adaptive, default; euler: fixed step --dt)")
+    p.add_argument(
+        "--l-min", type=_finite_float("--l-min"), default=None, help="T1 threshold length (0.0282)"
+    )
+    p.add_argument(
+        "--l-new",
+        type=_finite_float("--l-new"),
+        default=None,
+        help="length of the new edge after a T1 (0.0489)",
+    )
+    p.add_argument(
+        "--solver",
+        choices=("bosh3", "tsit5", "euler"),
+        default=None,
+        help="integrator (bosh3: adaptive, default; euler: fixed step --dt)",
+    )
     p.add_argument("--rtol", type=_finite_float("--rtol"), default=1e-4, help="(1e-4)")
     p.add_argument("--atol", type=_finite_float("--atol"), default=1e-6, help="(1e-6)")
-    p.add_argument("--dt", type=_finite_float("--dt"), default=None,
-                   help="Euler step (0.01; reference preset 0.05)")
-    p.add_argument("--save-every", type=_finite_float("--save-every"), default=0.1,
-                   help="spacing of the recorded series in tau_mu (0.1)")
-    p.add_argument("--relax-time", type=_finite_float("--relax-time"), default=0.0,
-                   help="relax the intact tissue this long before wounding (0; reference 2.5)")
-    p.add_argument("--preset", choices=("reference",), default=None,
-                   help="'reference': the authors' protocol (Euler dt=0.05, 2.5 relaxation, "
-                   "A0 = own area for voronoi)")
+    p.add_argument(
+        "--dt",
+        type=_finite_float("--dt"),
+        default=None,
+        help="Euler step (0.01; reference preset 0.05)",
+    )
+    p.add_argument(
+        "--save-every",
+        type=_finite_float("--save-every"),
+        default=0.1,
+        help="spacing of the recorded series in tau_mu (0.1)",
+    )
+    p.add_argument(
+        "--relax-time",
+        type=_finite_float("--relax-time"),
+        default=0.0,
+        help="relax the intact tissue this long before wounding (0; reference 2.5)",
+    )
+    p.add_argument(
+        "--preset",
+        choices=("reference",),
+        default=None,
+        help="'reference': the authors' protocol (Euler dt=0.05, 2.5 relaxation, "
+        "A0 = own area for voronoi)",
+    )
     p.add_argument("--closure-ratio", type=_finite_float("--closure-ratio"), default=1 / 64)
     p.add_argument("--open-ratio", type=_finite_float("--open-ratio"), default=2.0)
-    p.add_argument("--measure", choices=("area", "perimeter"), default="area",
-                   help="wound measure of the outcome rules (area)")
+    p.add_argument(
+        "--measure",
+        choices=("area", "perimeter"),
+        default="area",
+        help="wound measure of the outcome rules (area)",
+    )
     p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     p.add_argument("--out", default=None, help="output folder (result.json, trajectory.npz, PNGs)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON to stdout")
@@ -242,18 +305,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"vmjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _add_simulate(sub)
-    try:
-        from ._cli_theory import add_theory_parser
-    except ImportError:  # pragma: no cover - theory CLI under construction
-        add_theory_parser = None
-    if add_theory_parser is not None:
-        add_theory_parser(sub)
+    from ._cli_theory import add_theory_parser
+
+    add_theory_parser(sub)
     return parser
 
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # usage errors (one line, see _Parser.error), --help, --version
+        return int(e.code or 0)
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE

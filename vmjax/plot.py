@@ -65,8 +65,14 @@ def plot_tissue(tissue, ax=None, title: str | None = None, show_fixed: bool = Tr
         Patch(facecolor=SIDE_COLOURS["small"], edgecolor="k", label="3-4 sides"),
         Patch(facecolor=SIDE_COLOURS["wound"], edgecolor="k", label="wound"),
     ]
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5,
-              fontsize=7, frameon=False)
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.1),
+        ncol=5,
+        fontsize=7,
+        frameon=False,
+    )
     if title:
         ax.set_title(title)
     return ax
@@ -103,8 +109,13 @@ def plot_perimeter(result, ax=None, normalise: bool = True):
         ax.plot(result.t, p, "-", color="C0", lw=2, label=r"perimeter $p_W$")
         ax.set_ylabel(r"wound perimeter $p_W\ /\ \sqrt{A_0}$")
     if result.closure_time is not None:
-        ax.axvline(result.closure_time, color="C3", lw=1, ls="--",
-                   label=f"closure t = {result.closure_time:.3f}")
+        ax.axvline(
+            result.closure_time,
+            color="C3",
+            lw=1,
+            ls="--",
+            label=f"closure t = {result.closure_time:.3f}",
+        )
     pr = result.params.as_dict()
 
     def fmt(v):

@@ -1,0 +1,400 @@
+"""Figures of the mean-field theory: the energy landscape (Fig. 2) and the regime diagram (Fig. 3).
+
+Host code: it calls the jitted theory functions on grids and draws with matplotlib's
+object-oriented API (no pyplot, so no global state and no display backend needed).
+matplotlib is imported lazily, so `import vmjax.theory` does not pay for it.
+"""
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import _validate as v
+from ._meanfield import free_energy, initial_wound_perimeter, p0_crit
+from ._regimes import REGIME_NAMES, regime
+from ._thresholds import (
+    _lambda_bif_printed_eq11_v,
+    lambda_bif,
+    lambda_bif_leading_order,
+    lambda_clo,
+    p0_bif,
+    p0_bif_first_order,
+    p0_star,
+)
+from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: Shading of the regimes I, II, IIIa, IIIb: warm where the wound stays open, cool where it closes.
+REGIME_COLORS: tuple[str, ...] = ("#f4a582", "#fee08b", "#92c5de", "#d9eef7")
+
+
+def _check_range(name: str, lo: float, hi: float) -> tuple[float, float]:
+    lo, hi = float(lo), float(hi)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"`{name}` must be two finite numbers, increasing; got ({lo}, {hi})")
+    return lo, hi
+
+
+def _check_resolution(resolution: int) -> int:
+    if not (isinstance(resolution, int) and resolution >= 2):
+        raise ValueError(f"`resolution` must be an int >= 2, got {resolution!r}")
+    return resolution
+
+
+def regime_diagram_data(
+    p0_range: tuple[float, float] = (3.0, 4.0),
+    lambda_range: tuple[float, float] = (0.0, 2.0),
+    *,
+    resolution: int = 201,
+    gamma: float | int = GAMMA_DEFAULT,
+    n_cells: float | int = N_CELLS_DEFAULT,
+    n_wound: float | int = 1,
+    rho: float | None = None,
+    rho_w: float | None = None,
+) -> dict[str, Any]:
+    r"""The data of the regime diagram: the classified grid and the boundary curves (Fig. 3).
+
+    The grid is classified by [`vmjax.theory.regime`][] over a `jnp.meshgrid` (the
+    classifier is vectorised over the grid); the curves are
+    [`vmjax.theory.lambda_clo`][] (Eq. 10), [`vmjax.theory.lambda_bif`][] (exact) and
+    [`vmjax.theory.lambda_bif_leading_order`][] (corrected Eq. 11) on the same $p_0$ axis.
+
+    **Arguments:**
+
+    - `p0_range`: `(min, max)` of $p_0$.
+    - `lambda_range`: `(min, max)` of $\lambda_W$.
+    - `resolution`: grid points along each axis.
+    - `gamma`, `n_cells`, `n_wound`, `rho`, `rho_w`: as for [`vmjax.theory.regime`][].
+
+    **Returns:**
+
+    A dict of numpy arrays: `p0` (P,), `lambda_w` (L,), `regime` (L, P) codes, `lambda_clo`,
+    `lambda_bif`, `lambda_bif_leading_order`, `lambda_bif_printed_eq11` (P,) (NaN where no
+    bifurcation), and the scalars `p0_crit`, `p0_bif`, `p0_bif_first_order`, `p0_star`.
+
+    **Raises:**
+
+    - `ValueError`: for a bad range or resolution, or a bad model parameter.
+    """
+    p0_range = _check_range("p0_range", *p0_range)
+    lambda_range = _check_range("lambda_range", *lambda_range)
+    resolution = _check_resolution(resolution)
+    params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
+    p0 = jnp.linspace(*p0_range, resolution)
+    lam = jnp.linspace(*lambda_range, resolution)
+    p0_grid, lam_grid = jnp.meshgrid(p0, lam)
+    g, nc, nw, r, rw = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
+    return dict(
+        p0=np.asarray(p0),
+        lambda_w=np.asarray(lam),
+        regime=np.asarray(regime(p0_grid, lam_grid, **params)),
+        lambda_clo=np.asarray(lambda_clo(p0, **params)),
+        lambda_bif=np.asarray(lambda_bif(p0, **params)),
+        lambda_bif_leading_order=np.asarray(lambda_bif_leading_order(p0, **params)),
+        lambda_bif_printed_eq11=np.asarray(_lambda_bif_printed_eq11_v(p0, g, nc, nw, r, rw)),
+        p0_crit=float(p0_crit(rho)),
+        p0_bif=float(p0_bif(**params)),
+        p0_bif_first_order=float(p0_bif_first_order(**params)),
+        p0_star=float(p0_star(**params)),
+    )
+
+
+def _new_axes(ax: "Axes | None", figsize=(5.0, 4.0)) -> "Axes":
+    if ax is not None:
+        return ax
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize, layout="constrained").add_subplot()
+
+
+def _draw_diagram(ax: "Axes", data: dict[str, Any], *, legend: bool, printed_eq11: bool) -> None:
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    cmap = ListedColormap(REGIME_COLORS)
+    norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5, 3.5], cmap.N)
+    p0, lam = data["p0"], data["lambda_w"]
+    ax.pcolormesh(p0, lam, data["regime"], cmap=cmap, norm=norm, shading="nearest")
+    ax.plot(p0, data["lambda_clo"], color="k", lw=1.5, label=r"$\lambda_\mathrm{clo}$ (Eq. 10)")
+    ax.plot(p0, data["lambda_bif"], color="C0", lw=1.5, label=r"$\lambda_\mathrm{bif}$ exact")
+    ax.plot(
+        p0,
+        data["lambda_bif_leading_order"],
+        color="C3",
+        lw=1.2,
+        ls="--",
+        label=r"$\lambda_\mathrm{bif}$ leading order",
+    )
+    if printed_eq11:
+        ax.plot(
+            p0,
+            data["lambda_bif_printed_eq11"],
+            color="0.4",
+            lw=1.0,
+            ls=":",
+            label="Eq. 11 as printed",
+        )
+    lo = lam[0]
+    ax.plot([data["p0_bif"]], [lo], "o", color="C0", ms=5, clip_on=False, zorder=5)
+    ax.plot([data["p0_bif_first_order"]], [lo], "x", color="C3", ms=6, clip_on=False, zorder=5)
+    star_lambda = np.interp(data["p0_star"], p0, data["lambda_clo"])
+    ax.plot([data["p0_star"]], [star_lambda], "*", color="k", ms=8, zorder=5)
+    ax.set_xlim(p0[0], p0[-1])
+    ax.set_ylim(lam[0], lam[-1])
+    ax.set_xlabel(r"$p_0$")
+    ax.set_ylabel(r"$\lambda_W$")
+    if legend:
+        from matplotlib.patches import Patch
+
+        handles, _ = ax.get_legend_handles_labels()
+        patches = [
+            Patch(color=c, label=name) for c, name in zip(REGIME_COLORS, REGIME_NAMES, strict=True)
+        ]
+        ax.legend(handles=handles + patches, fontsize="x-small", loc="upper right", ncols=2)
+
+
+def plot_regime_diagram(
+    ax: "Axes | None" = None,
+    *,
+    n_wound: float | int = 1,
+    p0_range: tuple[float, float] = (3.0, 4.0),
+    lambda_range: tuple[float, float] | None = None,
+    resolution: int = 201,
+    inset: bool | None = None,
+    printed_eq11: bool = True,
+    legend: bool = True,
+    gamma: float | int = GAMMA_DEFAULT,
+    n_cells: float | int = N_CELLS_DEFAULT,
+    rho: float | None = None,
+    rho_w: float | None = None,
+) -> "Axes":
+    r"""Draw the regime diagram in the $(p_0, \lambda_W)$ plane (the paper's Fig. 3).
+
+    The plane is shaded by [`vmjax.theory.regime`][]; drawn over it are the exact boundaries
+    $\lambda_\mathrm{clo}$ (Eq. 10, solid black) and $\lambda_\mathrm{bif}$ (solid blue), the
+    leading-order $\lambda_\mathrm{bif}$ (dashed red) and optionally Eq. 11 as printed (dotted
+    grey), with $p_{0,\mathrm{bif}}$ marked on the axis (exact: dot; Eq. 9: cross) and $p_0^*$
+    by a star. The regime II region lies between the curves for $p_0^* < p_0 <
+    p_{0,\mathrm{bif}}$: of width $\approx p_{0,\mathrm{crit}} (3/2 + 6\rho/\gamma) N_W \epsilon$,
+    a thin sliver for $N_W = 1$.
+
+    **Arguments:**
+
+    - `ax`: the matplotlib `Axes` to draw on; a new figure's if `None`.
+    - `n_wound`: $N_W$ (default 1).
+    - `p0_range`: `(min, max)` of $p_0$ (default `(3.0, 4.0)`).
+    - `lambda_range`: `(min, max)` of $\lambda_W$; default from 0 to
+        $1.5 \lambda_\mathrm{clo}(p_{0,\min})$.
+    - `resolution`: grid points along each axis.
+    - `inset`: add a zoom on the regime II sliver; default when $N_W < 5$.
+    - `printed_eq11`: also draw Eq. 11 as printed.
+    - `legend`: draw the legend.
+    - `gamma`, `n_cells`, `rho`, `rho_w`: as for [`vmjax.theory.regime`][].
+
+    **Returns:**
+
+    The `Axes`.
+
+    **Raises:**
+
+    - `ValueError`: for a bad range, resolution or model parameter.
+    """
+    params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
+    p0_range = _check_range("p0_range", *p0_range)
+    if lambda_range is None:
+        top = float(lambda_clo(p0_range[0], **params))
+        lambda_range = (0.0, 1.5 * top if top > 0 else 1.0)
+    data = regime_diagram_data(p0_range, lambda_range, resolution=resolution, **params)
+    ax = _new_axes(ax)
+    _draw_diagram(ax, data, legend=legend, printed_eq11=printed_eq11)
+    ax.set_title(rf"$N_W = {n_wound:g}$, $N_C = {n_cells:g}$, $\gamma = {gamma:g}$")
+    if inset is None:
+        inset = n_wound < 5
+    if inset:
+        # Zoom on the sliver between p0* and p0_bif, where the curves are tangent.
+        width = data["p0_bif"] - data["p0_star"]
+        zoom_p0 = (data["p0_star"] - 0.3 * width, data["p0_bif"] + 0.2 * width)
+        star_lambda = float(lambda_clo(data["p0_star"], **params))
+        zoom_lam = (0.0, 1.4 * star_lambda)
+        zoom = regime_diagram_data(zoom_p0, zoom_lam, resolution=resolution, **params)
+        sub = ax.inset_axes((0.55, 0.5, 0.42, 0.42))
+        _draw_diagram(sub, zoom, legend=False, printed_eq11=printed_eq11)
+        sub.set_xlabel("")
+        sub.set_ylabel("")
+        sub.tick_params(labelsize="x-small")
+        sub.set_title("zoom on regime II", fontsize="x-small")
+        ax.indicate_inset_zoom(sub, edgecolor="0.3")
+    return ax
+
+
+def regime_diagram_figure(
+    n_wound: Sequence[float] = (1, 10),
+    *,
+    p0_range: tuple[float, float] = (3.0, 4.0),
+    lambda_range: tuple[float, float] | None = None,
+    resolution: int = 201,
+    printed_eq11: bool = True,
+    gamma: float | int = GAMMA_DEFAULT,
+    n_cells: float | int = N_CELLS_DEFAULT,
+    rho: float | None = None,
+    rho_w: float | None = None,
+) -> "Figure":
+    r"""A figure of regime diagrams side by side, one per $N_W$ (default 1 and 10, as Fig. 3).
+
+    **Arguments:**
+
+    - `n_wound`: the $N_W$ of each panel.
+    - the others: as for [`vmjax.theory.plot_regime_diagram`][].
+
+    **Returns:**
+
+    The matplotlib `Figure`; save it with `fig.savefig(path)`.
+
+    **Raises:**
+
+    - `ValueError`: for an empty `n_wound` or a bad argument of a panel.
+    """
+    from matplotlib.figure import Figure
+
+    n_wound = list(n_wound)
+    if not n_wound:
+        raise ValueError("`n_wound` must list at least one wound size")
+    fig = Figure(figsize=(5.2 * len(n_wound), 4.4), layout="constrained")
+    axes = fig.subplots(1, len(n_wound), squeeze=False)[0]
+    for k, (ax, nw) in enumerate(zip(axes, n_wound, strict=True)):
+        plot_regime_diagram(
+            ax,
+            n_wound=nw,
+            p0_range=p0_range,
+            lambda_range=lambda_range,
+            resolution=resolution,
+            printed_eq11=printed_eq11,
+            legend=k == len(n_wound) - 1,
+            gamma=gamma,
+            n_cells=n_cells,
+            rho=rho,
+            rho_w=rho_w,
+        )
+    return fig
+
+
+def plot_energy(
+    ax: "Axes | None" = None,
+    *,
+    p0_values: Sequence[float] = (3.5, 3.6, 3.7, 3.75, 3.85),
+    lambda_w: float | int = 0.0,
+    n_wound: float | int = 10,
+    x_range: tuple[float, float] = (-2.0, 2.0),
+    resolution: int = 401,
+    gamma: float | int = GAMMA_DEFAULT,
+    n_cells: float | int = N_CELLS_DEFAULT,
+    rho: float | None = None,
+    rho_w: float | None = None,
+) -> "Axes":
+    r"""Draw $F(p_W) - F(0)$ against $p_W/p_W(0)$ for several $p_0$ (the paper's Fig. 2).
+
+    At $\lambda_W = 0$, $F$ (Eq. 6) is even: a double well for $p_0 < p_{0,\mathrm{bif}}$,
+    whose minima lie beyond $p_W(0)$ for $p_0 < p_{0,\mathrm{crit}}$ (the wound opens) and
+    inside it above (partial closure), and a single well at 0 above $p_{0,\mathrm{bif}}$. A
+    positive $\lambda_W$ tilts it towards $p_W < 0$ (closure). Each curve's label gives its
+    regime; local minima are dotted and $p_W = p_W(0)$ is the vertical line at 1.
+
+    **Arguments:**
+
+    - `ax`: the matplotlib `Axes`; a new figure's if `None`.
+    - `p0_values`: the $p_0$ of the curves.
+    - `lambda_w`: $\lambda_W$ (default 0).
+    - `n_wound`: $N_W$ (default 10).
+    - `x_range`: `(min, max)` of $p_W/p_W(0)$.
+    - `resolution`: points per curve.
+    - `gamma`, `n_cells`, `rho`, `rho_w`: as for [`vmjax.theory.free_energy`][].
+
+    **Returns:**
+
+    The `Axes`.
+
+    **Raises:**
+
+    - `ValueError`: for a bad range, resolution, $p_0$ or model parameter, or an `x_range` that
+        reaches past the whole tissue ($\rho_W p_W^2 \geq N_C$).
+    """
+    params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
+    x_range = _check_range("x_range", *x_range)
+    resolution = _check_resolution(resolution)
+    p0_values = [float(p) for p in p0_values]
+    if not p0_values:
+        raise ValueError("`p0_values` must list at least one p0")
+    ax = _new_axes(ax)
+    p_init = float(initial_wound_perimeter(**params))
+    x = np.linspace(*x_range, resolution)
+    p0 = jnp.asarray(p0_values)[:, None]
+    lam = jnp.full_like(p0, lambda_w)
+    energy = free_energy(jnp.asarray(x * p_init)[None, :], p0, lam, **params)
+    energy = np.asarray(energy - free_energy(jnp.zeros_like(p0), p0, lam, **params))
+    codes = np.asarray(regime(p0[:, 0], lam[:, 0], **params))
+    for k, (p, e) in enumerate(zip(p0_values, energy, strict=True)):
+        color = f"C{k}"
+        ax.plot(x, e, color=color, label=rf"$p_0 = {p:g}$ ({REGIME_NAMES[codes[k]]})")
+        interior = (e[1:-1] < e[:-2]) & (e[1:-1] < e[2:])
+        ax.plot(x[1:-1][interior], e[1:-1][interior], "o", color=color, ms=4)
+    ax.axvline(1.0, color="0.5", lw=0.8, ls="--")
+    ax.axvline(0.0, color="0.8", lw=0.8)
+    ax.set_xlabel(r"$p_W / p_W(0)$")
+    ax.set_ylabel(r"$F(p_W) - F(0)$")
+    ax.set_title(rf"$\lambda_W = {lambda_w:g}$, $N_W = {n_wound:g}$, $N_C = {n_cells:g}$")
+    ax.legend(fontsize="x-small")
+    return ax
+
+
+def energy_figure(
+    *,
+    p0_values: Sequence[float] = (3.5, 3.6, 3.7, 3.75, 3.85),
+    lambda_w_values: Sequence[float] = (0.0, 0.2),
+    n_wound: float | int = 10,
+    x_range: tuple[float, float] = (-2.0, 2.0),
+    resolution: int = 401,
+    gamma: float | int = GAMMA_DEFAULT,
+    n_cells: float | int = N_CELLS_DEFAULT,
+    rho: float | None = None,
+    rho_w: float | None = None,
+) -> "Figure":
+    r"""A figure of energy landscapes side by side, one per $\lambda_W$ (as Fig. 2).
+
+    **Arguments:**
+
+    - `lambda_w_values`: the $\lambda_W$ of each panel (default 0 and 0.2).
+    - the others: as for [`vmjax.theory.plot_energy`][].
+
+    **Returns:**
+
+    The matplotlib `Figure`.
+
+    **Raises:**
+
+    - `ValueError`: for an empty `lambda_w_values` or a bad argument of a panel.
+    """
+    from matplotlib.figure import Figure
+
+    lambda_w_values = [float(lam) for lam in lambda_w_values]
+    if not lambda_w_values:
+        raise ValueError("`lambda_w_values` must list at least one lambda_W")
+    fig = Figure(figsize=(5.0 * len(lambda_w_values), 4.0), layout="constrained")
+    axes = fig.subplots(1, len(lambda_w_values), squeeze=False)[0]
+    for ax, lam in zip(axes, lambda_w_values, strict=True):
+        plot_energy(
+            ax,
+            p0_values=p0_values,
+            lambda_w=lam,
+            n_wound=n_wound,
+            x_range=x_range,
+            resolution=resolution,
+            gamma=gamma,
+            n_cells=n_cells,
+            rho=rho,
+            rho_w=rho_w,
+        )
+    return fig
