@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from helpers import perturbed
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import vmjax
@@ -72,6 +72,7 @@ def test_every_t1_keeps_network_valid(seed, n_t1, wound, noise):
     if wound:
         t = vmjax.make_wound(t, wound)
     t = perturbed(t, noise, seed)
+    assume(_is_valid(t))  # large noise can fold a small cell before any T1
     net = Network(t)
     x = t.vertices.copy()
     n_sides0 = sum(len(f) for f in net.faces)
@@ -82,7 +83,11 @@ def test_every_t1_keeps_network_valid(seed, n_t1, wound, noise):
         a, b = edges[rng.integers(len(edges))]
         if net.is_wound_collapse(a, b):
             break
+        saved = x.copy()
         _shrink(x, a, b, 0.02)
+        if not _is_valid(net.to_tissue(x)):  # shrinking a long edge folded a neighbour
+            x[:] = saved
+            continue
         net.t1(x, a, b, 0.04)
         tis = net.to_tissue(x)
         tis.validate()
@@ -91,6 +96,14 @@ def test_every_t1_keeps_network_valid(seed, n_t1, wound, noise):
         assert tis.cell_areas().sum() + tis.wound_area() == pytest.approx(
             t.cell_areas().sum() + t.wound_area(), rel=1e-12
         )
+
+
+def _is_valid(tissue):
+    try:
+        tissue.validate()
+    except vmjax.MalformedNetworkError:
+        return False
+    return True
 
 
 def test_vectorised_and_scalar_eligibility_agree():
