@@ -142,3 +142,42 @@ def test_entry_point_help_and_version():
     assert r.returncode == 0 and "simulate" in r.stdout
     r = run_cli("simulate", "--gamma", "abc")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_reference_preset(capsys):
+    rc = main(
+        [
+            "simulate",
+            "--rows",
+            "7",
+            "--cols",
+            "7",
+            "--preset",
+            "reference",
+            "--p0",
+            "3.5",
+            "--lambda-w",
+            "1.0",
+            "--json",
+        ]
+    )
+    assert rc in (0, 1)
+    s = json.loads(capsys.readouterr().out)
+    assert s["config"]["solver"] == "Euler" and s["config"]["dt"] == 0.05
+    assert s["config"]["l_min"] == pytest.approx(0.05 / np.sqrt(np.pi))
+    # An explicit flag overrides the preset.
+    rc = main(
+        [
+            "simulate",
+            "--rows",
+            "7",
+            "--cols",
+            "7",
+            "--preset",
+            "reference",
+            "--dt",
+            "0.01",
+            "--json",
+        ]
+    )
+    assert json.loads(capsys.readouterr().out)["config"]["dt"] == 0.01

@@ -229,13 +229,15 @@ def _cmd_simulate(args) -> int:
     if args.out is not None:
         _check_writable(args.out)
     tissue = _build_tissue(args, params)
-    kwargs = {}
-    if args.preset == "reference":
-        kwargs.update(vmjax.REFERENCE)
+    # The preset supplies defaults; explicit flags override it.
+    kwargs = dict(vmjax.REFERENCE) if args.preset == "reference" else {}
     for key in ("l_min", "l_new", "solver", "dt"):
         v = getattr(args, key)
         if v is not None:
             kwargs[key] = v
+    kwargs.update(
+        closure_ratio=args.closure_ratio, open_ratio=args.open_ratio, measure=args.measure
+    )
     result = vmjax.simulate(
         tissue,
         params,
@@ -244,9 +246,6 @@ def _cmd_simulate(args) -> int:
         rtol=args.rtol,
         atol=args.atol,
         save_every=args.save_every,
-        closure_ratio=args.closure_ratio,
-        open_ratio=args.open_ratio,
-        measure=args.measure,
         dtype=args.dtype,
         progress=args.progress,
         **kwargs,
