@@ -396,7 +396,10 @@ def simulate(
     final = net.to_tissue(x)
     if not rec_t or rec_t[-1] < t - 1e-12:
         if ops:  # the topology changed after the segment's last observation
-            obs_end = np.array([final.wound_area(), final.wound_perimeter(), np.nan])
+            from ._energy import energy as _energy_of
+
+            e_end = float(_energy_of(x, final, params)) if outcome != "failed" else np.nan
+            obs_end = np.array([final.wound_area(), final.wound_perimeter(), e_end])
         rec_t.append(t)
         rec_obs.append(obs_end)
         rec_sides.append(len(net.wound))
