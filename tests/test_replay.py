@@ -36,9 +36,14 @@ def test_replay_reproduces_simulate():
     r = vmjax.simulate(t, p, 3.0, save_every=0.25)
     assert r.n_t1[-1] >= 1
     rr = vmjax.replay(r, p)
-    assert np.allclose(rr.wound_area, r.wound_area, rtol=1e-9, atol=1e-12)
-    assert np.allclose(rr.wound_perimeter, r.wound_perimeter, rtol=1e-9)
-    assert np.allclose(rr.vertices, r.final.vertices, atol=1e-9)
+    # simulate's segments end at interpolated event times, replay steps straight to them: the
+    # two agree to the solver's tolerance (rtol 1e-4 here), and much better with a tight one.
+    assert np.allclose(rr.wound_area, r.wound_area, rtol=1e-4, atol=1e-6)
+    assert np.allclose(rr.wound_perimeter, r.wound_perimeter, rtol=1e-4)
+    assert np.allclose(rr.vertices, r.final.vertices, atol=1e-3)
+    r = vmjax.simulate(t, p, 3.0, save_every=0.25, rtol=1e-9, atol=1e-11)
+    rr = vmjax.replay(r, p)
+    assert np.allclose(rr.wound_area, r.wound_area, rtol=1e-7, atol=1e-9)
 
 
 @pytest.mark.parametrize("case", ["no_t1", "with_t1"])

@@ -52,8 +52,6 @@ class SegmentConfig(eqx.Module):
     dt0: float | None
     max_steps: int
     measure: str  # "area" or "perimeter"
-    closure_ratio: float
-    open_ratio: float
     use_t1: bool
     watch_wound: bool
     n_snapshots: int
@@ -73,7 +71,9 @@ def segment_impl(
     topo: Topology,
     params: Params,
     wound_idx,
-    m0,
+    close_level,
+    open_level,
+    m_scale,
     l_min,
     ts_save,
     ts_snap,
@@ -87,42 +87,36 @@ def segment_impl(
     global TRACE_COUNT
     TRACE_COUNT += 1
     args = (topo, params, wound_idx)
-    conds, directions = [], []
-    if cfg.use_t1:
-        l2 = l_min * l_min
+    k = 0 if cfg.measure == "area" else 1
+    ftype = jnp.result_type(float)
+    # Relative tolerance with which the host recognises the condition that stopped a segment.
+    hit_tol = 1e-6
 
-        def t1_cond(t, y, args, **kwargs):
+    def margins(y, args):
+        """Signed margins of the stop conditions (relative units); the event is their min."""
+        out = []
+        if cfg.watch_wound:
+            m = wound_polygon_measures(y, args[2], args[0].wound_scale)[k]
+            out += [(m - close_level) / m_scale, (open_level - m) / m_scale]
+        if cfg.use_t1:
             e = args[0].edges
             d = y[:, e[:, 1]] - y[:, e[:, 0]]
-            return jnp.any(args[0].t1_ok & (d[0] * d[0] + d[1] * d[1] < l2))
+            l2 = jnp.where(args[0].t1_ok, d[0] * d[0] + d[1] * d[1], jnp.inf)
+            out.append((jnp.min(l2) - l_min * l_min) / (l_min * l_min))
+        return out
 
-        conds.append(t1_cond)
-        directions.append(None)
-    if cfg.watch_wound:
-        k = 0 if cfg.measure == "area" else 1
-
-        # Event values in the default float type (float64 under x64) even for a float32 state:
-        # diffrax's root finder pairs them with Python-float constants, whose dtypes must match.
-        ftype = jnp.result_type(float)
-
-        def closed_cond(t, y, args, **kwargs):
-            m = wound_polygon_measures(y, args[2], args[0].wound_scale)[k]
-            return (m - cfg.closure_ratio * m0).astype(ftype)
-
-        def opened_cond(t, y, args, **kwargs):
-            m = wound_polygon_measures(y, args[2], args[0].wound_scale)[k]
-            return (m - cfg.open_ratio * m0).astype(ftype)
-
-        conds += [closed_cond, opened_cond]
-        directions += [False, True]
     event = None
-    root_tol = 1e-10 if y0.dtype == jnp.float64 else 1e-5
-    if conds:
+    if cfg.watch_wound or cfg.use_t1:
+        # One real-valued condition, the smallest margin: closure, opening and the shortest
+        # eligible edge reaching l_min all become one zero crossing, located by bisection on
+        # the step's bracket (Newton could leave the bracket where the measure is not monotone
+        # within a step). Event times to ~1e-10 (float64) or 1e-5 (float32).
+        def cond(t, y, args, **kwargs):
+            return jnp.min(jnp.stack(margins(y, args))).astype(ftype)
+
+        root_tol = 1e-10 if y0.dtype == jnp.float64 else 1e-5
         event = diffrax.Event(
-            tuple(conds),
-            # Event times to ~1e-10 in float64; float32 cannot resolve better than ~1e-6.
-            root_finder=optx.Newton(rtol=root_tol, atol=root_tol),
-            direction=tuple(directions),
+            cond, root_finder=optx.Bisection(rtol=root_tol, atol=root_tol), direction=False
         )
     subs = [
         diffrax.SubSaveAt(ts=jnp.clip(ts_save, t0, t1), fn=_observables),
@@ -144,18 +138,17 @@ def segment_impl(
         max_steps=cfg.max_steps,
         throw=False,
     )
-    n_ev = len(conds)
-    mask = sol.event_mask if event is not None else ()
-    mask = tuple(mask) if n_ev else ()
-    full_mask = [jnp.array(False)] * 3
-    j = 0
-    if cfg.use_t1:
-        full_mask[0] = mask[j]
-        j += 1
-    if cfg.watch_wound:
-        full_mask[1] = mask[j]
-        full_mask[2] = mask[j + 1]
     y_end = sol.ys[1][-1]
+    stopped = sol.result == diffrax.RESULTS.event_occurred
+    mg = margins(y_end, args)
+    full_mask = [jnp.array(False)] * 3  # (t1, closed, opened)
+    j = 0
+    if cfg.watch_wound:
+        full_mask[1] = stopped & (mg[0] <= hit_tol)
+        full_mask[2] = stopped & (mg[1] <= hit_tol) & ~full_mask[1]
+        j = 2
+    if cfg.use_t1:
+        full_mask[0] = stopped & (mg[j] <= hit_tol) & ~full_mask[1] & ~full_mask[2]
     return dict(
         t_end=sol.ts[1][-1],
         y=y_end,

@@ -11,7 +11,7 @@ from jaxtyping import Array, Float
 
 from ._dynamics import _observables, vector_field
 from ._params import Params
-from ._simulate import SimResult, _make_solver, _wound_index
+from ._simulate import SimResult, _wound_index
 from ._topology import make_topology
 from .remodel._network import t1_positions
 
@@ -67,12 +67,7 @@ def replay(
     **Returns:** a `ReplayResult`.
     """
     cfg = result.config
-    solver, controller = _make_solver(
-        cfg["solver"].lower() if cfg["solver"] in ("Bosh3", "Tsit5", "Euler") else None,
-        cfg["rtol"] or 1e-4,
-        cfg["atol"] or 1e-6,
-        cfg["dt"] or 0.01,
-    )
+    solver, controller = result.solver
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
     dtype = jnp.float64 if cfg["dtype"] == "float64" else jnp.float32
     x0 = result.initial.vertices if vertices is None else vertices
@@ -88,7 +83,9 @@ def replay(
         adjoint,
         float(cfg["dt"]) if fixed_step else None,
     )
-    y, out = _replay_scan(static, plan, params, y0, ts, jnp.asarray(t_end, dtype))
+    # A topology change at the very end (e.g. the wound's collapse) is part of the final state.
+    end_op = bool(result.schedule and result.schedule[-1].ops)
+    y, out = _replay_scan(static, plan, params, y0, ts, jnp.asarray(t_end, dtype), end_op)
     return ReplayResult(
         t=ts,
         wound_area=out[:, 0],
@@ -108,7 +105,7 @@ class _Static(eqx.Module):
 
 
 @eqx.filter_jit
-def _replay_scan(static: _Static, plan, params, y0, ts, t_end):
+def _replay_scan(static: _Static, plan, params, y0, ts, t_end, end_op):
     solver, controller, n_cells = static.solver, static.controller, static.n_cells
     max_steps, adjoint = static.max_steps, static.adjoint
     dt0 = None if static.dt is None else jnp.asarray(static.dt, y0.dtype)
@@ -161,7 +158,8 @@ def _replay_scan(static: _Static, plan, params, y0, ts, t_end):
 
     out0 = jnp.full((ts.shape[0], 3), jnp.nan, dtype=y0.dtype)
     (y, out), lasts = jax.lax.scan(body, (y0, out0), plan)
-    out = jnp.where((ts > t_end)[:, None], lasts[-1][None, :], out)
+    after = (ts >= t_end) if end_op else (ts > t_end)
+    out = jnp.where(after[:, None], lasts[-1][None, :], out)
     return y, out
 
 
@@ -172,7 +170,7 @@ def _plan(result: SimResult) -> dict:
     zero-length segments (the integration is skipped when `t1 == t0`), so that the whole replay
     is one `lax.scan` that compiles once, whatever the number of T1s.
     """
-    w_cap = max(32, 2 * len(result.initial.wound))
+    w_cap = result.config.get("wound_capacity", max(32, 2 * len(result.initial.wound)))
     rows = []
     for seg in result.schedule:
         ops = list(seg.ops) or [None]

@@ -78,6 +78,7 @@ class SimResult(eqx.Module):
     - `schedule`: tuple of `ScheduleEntry`, the segments and topology changes of the run, used by
       `vmjax.replay` to differentiate the run.
     - `params`, `config`: what was simulated (config: a JSON-able dict of the options).
+    - `solver`: the `(solver, step-size controller)` pair used (`replay` uses the same).
     - `n_steps`: total number of accepted solver steps.
     """
 
@@ -98,6 +99,7 @@ class SimResult(eqx.Module):
     schedule: tuple
     params: Params
     config: dict
+    solver: tuple
     n_steps: int
 
     def summary(self) -> dict[str, Any]:
@@ -263,6 +265,8 @@ def simulate(
     if save_ts is None:
         save_every = _check_positive("save_every", save_every)
         n = int(math.floor(t_max / save_every + 1e-9))
+        if n > 10_000_000:
+            raise ValueError(f"save_every = {save_every} gives {n} records; use a coarser grid")
         grid = np.arange(n + 1) * save_every
     else:
         grid = np.asarray(save_ts, dtype=np.float64).reshape(-1)
@@ -286,10 +290,8 @@ def simulate(
         dt0=float(dt) if fixed_step else None,
         max_steps=int(max_steps),
         measure=measure,
-        closure_ratio=float(closure_ratio),
-        open_ratio=float(open_ratio),
         use_t1=bool(t1),
-        watch_wound=bool(watch and stop_on_outcome),
+        watch_wound=bool(watch),
         n_snapshots=int(snap.size),
     )
     jparams = params.astype(np_dtype)
@@ -300,7 +302,9 @@ def simulate(
     j_ts = np.full(n_pad, t_max, dtype=np_dtype)
     j_ts[: len(grid)] = grid
     j_snap = np.asarray(snap if snap.size else np.zeros(1), dtype=np_dtype)
-    j_m0 = np.asarray(m0, dtype=np_dtype)
+    # Event levels; once crossed (with stop_on_outcome=False) a level is moved to +-inf.
+    close_level, open_level = closure_ratio * m0, open_ratio * m0
+    opened = False
     j_lmin = np.asarray(l_min, dtype=np_dtype)
 
     rec_t, rec_obs, rec_sides, rec_nt1 = [], [], [], []
@@ -311,11 +315,28 @@ def simulate(
     t, n_t1, n_steps = 0.0, 0, 0
     bar = _progress(t_max) if progress else None
     first = True
+    if t1:
+        # Edges already below l_min at t = 0 (common in raw Voronoi networks) would never
+        # cross the threshold: exchange them first, as a zero-length segment of the schedule.
+        arrays0, pre_ops = net.arrays(np_dtype), []
+        try:
+            _remodel(net, x, l_min, l_new, 0.0, events, pre_ops)
+        except TopologyError as e:
+            raise ValueError(f"the initial network cannot be remodelled: {e}") from None
+        if pre_ops:
+            schedule.append(
+                ScheduleEntry(0.0, 0.0, dict(arrays0), tuple(tissue.wound), tuple(pre_ops))
+            )
+            n_t1 = sum(1 for e in events if e[1] == "t1")
+            if pre_ops[-1][0] == "collapse":
+                raise ValueError("the wound is a triangle shorter than l_min at t = 0")
     while True:
         arrays = net.arrays(np_dtype)
         topo = make_topology(arrays, net.n_cells)
         wound_sides = len(net.wound)
         seg_wound = tuple(net.wound)
+        if len(net.wound) > w_cap:  # the wound gained sides by T1s: grow (one recompile)
+            w_cap = 2 * len(net.wound)
         wound_idx = _wound_index(net.wound, w_cap)
         with precision:
             out = _dynamics.segment(
@@ -326,7 +347,9 @@ def simulate(
                 topo,
                 jparams,
                 wound_idx,
-                j_m0,
+                np.asarray(close_level, dtype=np_dtype),
+                np.asarray(open_level, dtype=np_dtype),
+                np.asarray(m0, dtype=np_dtype),
                 j_lmin,
                 j_ts,
                 j_snap,
@@ -353,7 +376,8 @@ def simulate(
             sel = ((snap >= t) if first else (snap > t)) & (snap <= t_end)
             for ts_, xs in zip(snap[sel], sn[sel]):
                 snapshots.append((float(ts_), net.to_tissue(xs.T)))
-        first = False
+        # A zero-length first segment (a T1 due at t = 0) saves nothing: keep t = 0 for the next.
+        first = first and not t_end > t
         entry_topology = dict(arrays)
         ops: list[tuple] = []
         t_seg0, t = t, t_end
@@ -367,20 +391,31 @@ def simulate(
             break
         x = y
         if mask[1]:
-            outcome, closure_time = "closed", t_end
+            closure_time = t_end if closure_time is None else closure_time
+            close_level = -np.inf
+            if stop_on_outcome:
+                outcome = "closed"
         elif mask[2]:
-            outcome = "open"
+            opened, open_level = True, np.inf
+            if stop_on_outcome:
+                outcome = "open"
         elif mask[0]:
             try:
                 _remodel(net, x, l_min, l_new, t_end, events, ops)
             except TopologyError as e:
                 status = f"topology error at t = {t_end:.6g}: {e}"
                 outcome = "failed"
-            if ops and ops[-1][0] == "collapse":
-                if closure_time is None:
-                    closure_time = t_end
-                outcome = "closed"
             n_t1 = sum(1 for e in events if e[1] == "t1")
+            if ops and ops[-1][0] == "collapse":
+                closure_time = t_end if closure_time is None else closure_time
+                outcome = "closed"
+            elif watch and outcome is None and closure_time is None:
+                # A T1's jump can carry the wound across the closure threshold by itself.
+                tis = net.to_tissue(x)
+                if (tis.wound_area(), tis.wound_perimeter())[k_measure] < close_level:
+                    closure_time, close_level = t_end, -np.inf
+                    if stop_on_outcome:
+                        outcome = "closed"
         schedule.append(ScheduleEntry(t_seg0, t_end, entry_topology, seg_wound, tuple(ops)))
         if outcome is not None and (stop_on_outcome or outcome == "failed"):
             break
@@ -392,8 +427,12 @@ def simulate(
             break
     if bar is not None:
         bar.close()
-    # The final state, recorded at the exact stopping time.
+    # The final state, recorded at the exact stopping time; after a topology change at that
+    # time it replaces a save point that holds the state before the change.
     final = net.to_tissue(x)
+    if ops and rec_t and rec_t[-1] >= t - 1e-12:
+        for rec in (rec_t, rec_obs, rec_sides, rec_nt1):
+            rec.pop()
     if not rec_t or rec_t[-1] < t - 1e-12:
         if ops:  # the topology changed after the segment's last observation
             from ._energy import energy as _energy_of
@@ -408,6 +447,10 @@ def simulate(
     if outcome is None:
         if not watch:
             outcome = "none"
+        elif closure_time is not None:
+            outcome = "closed"
+        elif opened:
+            outcome = "open"
         else:
             ratio = obs[-1, k_measure] / m0
             if ratio < closure_ratio:
@@ -432,6 +475,7 @@ def simulate(
         dtype=dtype,
         n_cells=tissue.n_cells,
         n_wound_cells=tissue.n_wound_cells,
+        wound_capacity=w_cap,
     )
     return SimResult(
         t=np.array(rec_t, dtype=np.float64),
@@ -451,6 +495,7 @@ def simulate(
         schedule=tuple(schedule),
         params=params,
         config=config,
+        solver=(solver_obj, controller),
         n_steps=int(n_steps),
     )
 
@@ -483,7 +528,8 @@ def _remodel(net: Network, x: np.ndarray, l_min, l_new, t, events, ops) -> None:
         e = arrays["edges"][:ne]
         ok = arrays["t1_ok"][:ne]
         lengths = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
-        cand = np.flatnonzero(ok & (lengths < l_min))
+        # The event stops with the shortest edge at l_min to ~1e-10: include it.
+        cand = np.flatnonzero(ok & (lengths < l_min * (1 + 1e-6)))
         if cand.size == 0:
             return
         i = cand[np.argmin(lengths[cand])]

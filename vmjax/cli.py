@@ -180,7 +180,7 @@ def _add_simulate(sub):
     p.set_defaults(func=_cmd_simulate)
 
 
-def _build_tissue(args, params):
+def _build_tissue(args, params, relax_kwargs):
     import vmjax
 
     if args.network == "hex":
@@ -206,7 +206,9 @@ def _build_tissue(args, params):
             "the network file already has a wound; pass --wound-cells 0 to simulate it as it is"
         )
     if relax_time > 0:
-        tissue = vmjax.relax(tissue, vmjax.Params(params.gamma, params.p0, 0.0), relax_time)
+        tissue = vmjax.relax(
+            tissue, vmjax.Params(params.gamma, params.p0, 0.0), relax_time, **relax_kwargs
+        )
     if args.wound_cells:
         tissue = vmjax.make_wound(tissue, args.wound_cells)
     return tissue
@@ -228,7 +230,6 @@ def _cmd_simulate(args) -> int:
         raise ValueError(f"--t-max must be > 0, got {args.t_max}")
     if args.out is not None:
         _check_writable(args.out)
-    tissue = _build_tissue(args, params)
     # The preset supplies defaults; explicit flags override it.
     kwargs = dict(vmjax.REFERENCE) if args.preset == "reference" else {}
     for key in ("l_min", "l_new", "solver", "dt"):
@@ -238,6 +239,10 @@ def _cmd_simulate(args) -> int:
     kwargs.update(
         closure_ratio=args.closure_ratio, open_ratio=args.open_ratio, measure=args.measure
     )
+    # The relaxation before wounding uses the run's own integrator, T1 setting and precision.
+    relax_kwargs = {k: kwargs[k] for k in ("solver", "dt", "l_min", "l_new") if k in kwargs}
+    relax_kwargs.update(t1=args.t1, rtol=args.rtol, atol=args.atol, dtype=args.dtype)
+    tissue = _build_tissue(args, params, relax_kwargs)
     result = vmjax.simulate(
         tissue,
         params,
@@ -319,14 +324,13 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
-    from .mesh import MalformedNetworkError
     from .remodel import TopologyError
 
     try:
         if args.command == "simulate":
             _enable_compilation_cache()
         return int(args.func(args) or 0)
-    except (ValueError, OSError, MalformedNetworkError, TopologyError) as e:
+    except (ValueError, OSError, RuntimeError, MemoryError, TopologyError) as e:
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         if isinstance(e, OSError) and e.filename:
             msg = f"{e.filename}: {e.strerror or msg}"

@@ -265,7 +265,10 @@ class Tissue(eqx.Module):
                 )
             if not np.all(np.isfinite(A0)) or np.any(A0 <= 0):
                 raise MalformedNetworkError("A0 must be finite and positive for every cell")
-        t = cls.create(vertices, cells, wound, fixed, A0, int(d.get("n_wound_cells", 0) or 0))
+        nw = d.get("n_wound_cells", 0) or 0
+        if not isinstance(nw, int | float) or int(nw) != nw or nw < 0:
+            raise MalformedNetworkError(f"n_wound_cells must be a non-negative integer, got {nw!r}")
+        t = cls.create(vertices, cells, wound, fixed, A0, int(nw))
         if validate:
             t.validate()
         return t

@@ -154,6 +154,7 @@ class Network:
             raise TopologyError(f"only a triangular wound collapses, this one has {len(w)} sides")
         keep, r1, r2 = w
         centre = x[w].mean(axis=0)
+        changed = {}
         for k in range(self.n_cells):
             f = self.faces[k]
             if r1 in f or r2 in f:
@@ -161,7 +162,10 @@ class Network:
                 out = [v for i, v in enumerate(g) if v != g[i - 1]]
                 if len(out) < 3:
                     raise TopologyError(f"collapsing the wound would leave cell {k} two-sided")
-                self.faces[k] = out
+                changed[k] = out
+        # Commit only once every cell is known to stay valid: a refusal changes nothing.
+        for k, out in changed.items():
+            self.faces[k] = out
         self.faces[self.n_cells] = []
         x[keep] = centre
         x[r1] = centre
