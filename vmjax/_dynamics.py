@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from ._batch import batched_forces, min_edge_length2
 from ._energy import energy_xy
 from ._params import Params
 from ._topology import Topology
@@ -44,6 +45,11 @@ def wound_polygon_measures(y, wound_idx, wound_scale):
     return area, perim * wound_scale
 
 
+def batched_vector_field(t, y, args):
+    """`vector_field` whose `vmap` evaluates the batch as one disjoint network (`_batch`)."""
+    return batched_forces(y, args[0], args[1])
+
+
 class SegmentConfig(eqx.Module):
     """Static configuration of one integration segment (hashable; part of the jit cache key)."""
 
@@ -55,12 +61,21 @@ class SegmentConfig(eqx.Module):
     use_t1: bool
     watch_wound: bool
     n_snapshots: int
+    # Forces through `vmjax._batch.batched_forces` (fast under `vmap`; used by `sweep`), and
+    # whether to save the energy (a full energy evaluation per saved point).
+    batched: bool = False
+    save_energy: bool = True
 
 
 def _observables(t, y, args):
     topo, params, wound_idx = args
     area, perim = wound_polygon_measures(y, wound_idx, topo.wound_scale)
     return jnp.stack([area, perim, energy_xy(y, topo, params)])
+
+
+def _wound_observables(t, y, args):
+    topo, _, wound_idx = args
+    return jnp.stack(wound_polygon_measures(y, wound_idx, topo.wound_scale))
 
 
 def segment_impl(
@@ -99,10 +114,13 @@ def segment_impl(
             m = wound_polygon_measures(y, args[2], args[0].wound_scale)[k]
             out += [(m - close_level) / m_scale, (open_level - m) / m_scale]
         if cfg.use_t1:
-            e = args[0].edges
-            d = y[:, e[:, 1]] - y[:, e[:, 0]]
-            l2 = jnp.where(args[0].t1_ok, d[0] * d[0] + d[1] * d[1], jnp.inf)
-            out.append((jnp.min(l2) - l_min * l_min) / (l_min * l_min))
+            if cfg.batched:
+                l2min = min_edge_length2(y, args[0].edges, args[0].t1_ok)
+            else:
+                e = args[0].edges
+                d = y[:, e[:, 1]] - y[:, e[:, 0]]
+                l2min = jnp.min(jnp.where(args[0].t1_ok, d[0] * d[0] + d[1] * d[1], jnp.inf))
+            out.append((l2min - l_min * l_min) / (l_min * l_min))
         return out
 
     event = None
@@ -114,18 +132,26 @@ def segment_impl(
         def cond(t, y, args, **kwargs):
             return jnp.min(jnp.stack(margins(y, args))).astype(ftype)
 
+        # The condition decreases through zero (`direction=False`), hence `flip=True`; a fixed
+        # flip also skips the bracket check, which under `vmap` would fail on the members whose
+        # event did not fire (diffrax root-finds them too, on `t_next - t`, with a root at the
+        # bracket's end).
         root_tol = 1e-10 if y0.dtype == jnp.float64 else 1e-5
         event = diffrax.Event(
-            cond, root_finder=optx.Bisection(rtol=root_tol, atol=root_tol), direction=False
+            cond,
+            root_finder=optx.Bisection(rtol=root_tol, atol=root_tol, flip=True),
+            direction=False,
         )
+    obs_fn = _observables if cfg.save_energy else _wound_observables
+    field = batched_vector_field if cfg.batched else vector_field
     subs = [
-        diffrax.SubSaveAt(ts=jnp.clip(ts_save, t0, t1), fn=_observables),
+        diffrax.SubSaveAt(ts=jnp.clip(ts_save, t0, t1), fn=obs_fn),
         diffrax.SubSaveAt(t1=True),
     ]
     if cfg.n_snapshots:
         subs.append(diffrax.SubSaveAt(ts=jnp.clip(ts_snap, t0, t1)))
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, y, a: vector_field(t, y, a)),
+        diffrax.ODETerm(lambda t, y, a: field(t, y, a)),
         cfg.solver,
         t0,
         t1,
@@ -152,7 +178,7 @@ def segment_impl(
     return dict(
         t_end=sol.ts[1][-1],
         y=y_end,
-        obs_end=_observables(None, y_end, args),
+        obs_end=obs_fn(None, y_end, args),
         obs=sol.ys[0],
         snaps=sol.ys[2] if cfg.n_snapshots else jnp.zeros((0,)),
         mask=jnp.stack(full_mask),

@@ -9,7 +9,15 @@ from jaxtyping import Array, Float
 from ._params import Params
 from ._topology import Topology, tissue_topology
 
-__all__ = ["energy", "energy_xy", "forces", "face_geometry", "safe_norm"]
+__all__ = [
+    "energy",
+    "energy_xy",
+    "energy_from_faces",
+    "forces",
+    "face_geometry",
+    "face_sums",
+    "safe_norm",
+]
 
 
 def safe_norm(d: Float[Array, "... 2"]) -> Float[Array, ...]:
@@ -24,40 +32,64 @@ def safe_norm(d: Float[Array, "... 2"]) -> Float[Array, ...]:
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, d2, 1.0)), 0.0)
 
 
-def face_geometry(xy: Float[Array, "2 V"], topo: Topology):
-    """Signed areas and perimeters of all faces (cells, wound, dummy), in the units of `xy`.
+def face_sums(xy: Float[Array, "2 V"], edges, left, right, n_faces: int):
+    """Signed areas and perimeters of `n_faces` faces from unique edges and their two faces.
 
     Each unique edge `(a, b)` contributes its shoelace term `x_a y_b - x_b y_a` to the face on
-    its left and minus that to the face on its right, and its length to both.
-
-    Positions are coordinate-major, `(2, V)`: the gathers then produce contiguous rows of x and
-    of y, which measured about 10% faster than `(V, 2)` on a CPU (benchmarks/README.md).
-
-    **Returns:** `(areas, perimeters)`, each of shape `(C + 2,)`.
+    its left and minus that to the face on its right, and its length to both. Used for one
+    network (`face_geometry`) and for a batch of networks laid out as one disjoint network
+    (`vmjax._batch`).
     """
-    a = xy[:, topo.edges[:, 0]]
-    b = xy[:, topo.edges[:, 1]]
+    a = xy[:, edges[:, 0]]
+    b = xy[:, edges[:, 1]]
     cross = a[0] * b[1] - a[1] * b[0]
     d = b - a
     d2 = d[0] * d[0] + d[1] * d[1]
     ok = d2 > 0
     # Safe norm: finite gradient at a zero-length edge (see `safe_norm`).
     length = jnp.where(ok, jnp.sqrt(jnp.where(ok, d2, 1.0)), 0.0)
-    nf = topo.n_faces
     seg = jax.ops.segment_sum
-    area = 0.5 * (seg(cross, topo.left, num_segments=nf) - seg(cross, topo.right, num_segments=nf))
-    perim = seg(length, topo.left, num_segments=nf) + seg(length, topo.right, num_segments=nf)
+    area = 0.5 * (seg(cross, left, num_segments=n_faces) - seg(cross, right, num_segments=n_faces))
+    perim = seg(length, left, num_segments=n_faces) + seg(length, right, num_segments=n_faces)
     return area, perim
+
+
+def face_geometry(xy: Float[Array, "2 V"], topo: Topology):
+    """Signed areas and perimeters of all faces (cells, wound, dummy), in the units of `xy`.
+
+    Positions are coordinate-major, `(2, V)`: the gathers then produce contiguous rows of x and
+    of y, which measured about 10% faster than `(V, 2)` on a CPU (benchmarks/README.md).
+
+    **Returns:** `(areas, perimeters)`, each of shape `(C + 2,)`.
+    """
+    return face_sums(xy, topo.edges, topo.left, topo.right, topo.n_faces)
+
+
+def energy_from_faces(area, perim, inv_A0, inv_sqrt_A0, wound_scale, params: Params):
+    """Eq. 3 from face areas and perimeters `(..., C + 2)` (a leading batch axis allowed).
+
+    With a batch axis, `params` fields have shape `(B,)` (or `(B, C)` per cell) and the result
+    is the sum over the batch.
+    """
+    c = inv_A0.shape[-1]
+    lead = area.shape[:-1]
+
+    def per(v):  # (B,) -> (B, 1) so that it broadcasts over cells; per-cell arrays unchanged
+        v = jnp.asarray(v)
+        return v.reshape(lead + (-1,)) if lead and v.ndim <= len(lead) else v
+
+    a = area[..., :c] * inv_A0
+    p = perim[..., :c] * inv_sqrt_A0
+    cells = (
+        0.5 * per(params.k) * (a - 1.0) ** 2 + 0.5 * per(params.gamma) * (p - per(params.p0)) ** 2
+    )
+    return jnp.sum(cells) + jnp.sum(params.lambda_w * perim[..., c] * wound_scale)
 
 
 def energy_xy(xy, topo: Topology, params: Params):
     """`energy` on coordinate-major positions `(2, V)` and a `Topology` (the jitted kernel)."""
     area, perim = face_geometry(xy, topo)
-    c = topo.n_cells
-    a = area[:c] * topo.inv_A0
-    p = perim[:c] * topo.inv_sqrt_A0
-    cells = 0.5 * params.k * (a - 1.0) ** 2 + 0.5 * params.gamma * (p - params.p0) ** 2
-    return jnp.sum(cells) + params.lambda_w * perim[c] * topo.wound_scale
+    return energy_from_faces(area, perim, topo.inv_A0, topo.inv_sqrt_A0, topo.wound_scale, params)
 
 
 def energy(vertices, tissue, params: Params) -> Float[Array, ""]:

@@ -303,8 +303,7 @@ def simulate(
     j_ts[: len(grid)] = grid
     j_snap = np.asarray(snap if snap.size else np.zeros(1), dtype=np_dtype)
     # Event levels; once crossed (with stop_on_outcome=False) a level is moved to +-inf.
-    close_level, open_level = closure_ratio * m0, open_ratio * m0
-    opened = False
+    st = OutcomeState(close_level=closure_ratio * m0, open_level=open_ratio * m0, watch=watch)
     j_lmin = np.asarray(l_min, dtype=np_dtype)
 
     rec_t, rec_obs, rec_sides, rec_nt1 = [], [], [], []
@@ -347,8 +346,8 @@ def simulate(
                 topo,
                 jparams,
                 wound_idx,
-                np.asarray(close_level, dtype=np_dtype),
-                np.asarray(open_level, dtype=np_dtype),
+                np.asarray(st.close_level, dtype=np_dtype),
+                np.asarray(st.open_level, dtype=np_dtype),
                 np.asarray(m0, dtype=np_dtype),
                 j_lmin,
                 j_ts,
@@ -390,32 +389,12 @@ def simulate(
             schedule.append(ScheduleEntry(t_seg0, t_end, entry_topology, seg_wound, ()))
             break
         x = y
-        if mask[1]:
-            closure_time = t_end if closure_time is None else closure_time
-            close_level = -np.inf
-            if stop_on_outcome:
-                outcome = "closed"
-        elif mask[2]:
-            opened, open_level = True, np.inf
-            if stop_on_outcome:
-                outcome = "open"
-        elif mask[0]:
-            try:
-                _remodel(net, x, l_min, l_new, t_end, events, ops)
-            except TopologyError as e:
-                status = f"topology error at t = {t_end:.6g}: {e}"
-                outcome = "failed"
-            n_t1 = sum(1 for e in events if e[1] == "t1")
-            if ops and ops[-1][0] == "collapse":
-                closure_time = t_end if closure_time is None else closure_time
-                outcome = "closed"
-            elif watch and outcome is None and closure_time is None:
-                # A T1's jump can carry the wound across the closure threshold by itself.
-                tis = net.to_tissue(x)
-                if (tis.wound_area(), tis.wound_perimeter())[k_measure] < close_level:
-                    closure_time, close_level = t_end, -np.inf
-                    if stop_on_outcome:
-                        outcome = "closed"
+        st.outcome = outcome
+        after_segment(
+            st, net, x, mask, t_end, l_min, l_new, events, ops, k_measure, stop_on_outcome
+        )
+        outcome, status, closure_time = st.outcome, st.status, st.closure_time
+        n_t1 = sum(1 for e in events if e[1] == "t1")
         schedule.append(ScheduleEntry(t_seg0, t_end, entry_topology, seg_wound, tuple(ops)))
         if outcome is not None and (stop_on_outcome or outcome == "failed"):
             break
@@ -444,21 +423,8 @@ def simulate(
         rec_sides.append(len(net.wound))
         rec_nt1.append(n_t1)
     obs = np.array(rec_obs).reshape(-1, 3)
-    if outcome is None:
-        if not watch:
-            outcome = "none"
-        elif closure_time is not None:
-            outcome = "closed"
-        elif opened:
-            outcome = "open"
-        else:
-            ratio = obs[-1, k_measure] / m0
-            if ratio < closure_ratio:
-                outcome, closure_time = "closed", closure_time or t
-            elif ratio > 1.0:
-                outcome = "open"
-            else:
-                outcome = "partial"
+    st.outcome = outcome
+    outcome, closure_time = final_outcome(st, obs[-1, k_measure] / m0, t, closure_ratio)
     config = dict(
         t_max=t_max,
         t1=bool(t1),
@@ -498,6 +464,75 @@ def simulate(
         solver=(solver_obj, controller),
         n_steps=int(n_steps),
     )
+
+
+@dataclass
+class OutcomeState:
+    """Mutable outcome bookkeeping of one run, shared by `simulate` and `sweep`.
+
+    Event levels are latched to +-inf once crossed, so that with `stop_on_outcome=False` the
+    run goes on and the closure time stays the first crossing.
+    """
+
+    close_level: float
+    open_level: float
+    watch: bool = True
+    closure_time: float | None = None
+    opened: bool = False
+    outcome: str | None = None
+    status: str = "ok"
+
+
+def after_segment(
+    st: OutcomeState, net, x, mask, t_end, l_min, l_new, events, ops, k_measure, stop_on_outcome
+) -> None:
+    """Act on the condition that stopped a segment: closure, opening, or T1s / collapse.
+
+    Topology changes are applied to `net` and `x` in place and appended to `ops` and `events`.
+    """
+    if mask[1]:
+        st.closure_time = t_end if st.closure_time is None else st.closure_time
+        st.close_level = -np.inf
+        if stop_on_outcome:
+            st.outcome = "closed"
+    elif mask[2]:
+        st.opened, st.open_level = True, np.inf
+        if stop_on_outcome:
+            st.outcome = "open"
+    elif mask[0]:
+        try:
+            _remodel(net, x, l_min, l_new, t_end, events, ops)
+        except TopologyError as e:
+            st.status = f"topology error at t = {t_end:.6g}: {e}"
+            st.outcome = "failed"
+        if ops and ops[-1][0] == "collapse":
+            st.closure_time = t_end if st.closure_time is None else st.closure_time
+            st.outcome = "closed"
+        elif st.watch and st.outcome is None and st.closure_time is None:
+            # A T1's jump can carry the wound across the closure threshold by itself.
+            if net.wound_measures(x)[k_measure] < st.close_level:
+                st.closure_time, st.close_level = t_end, -np.inf
+                if stop_on_outcome:
+                    st.outcome = "closed"
+
+
+def final_outcome(st: OutcomeState, ratio: float, t: float, closure_ratio: float):
+    """The outcome and closure time at the end of a run, from the last measure / initial."""
+    outcome, closure_time = st.outcome, st.closure_time
+    if outcome is None:
+        if not st.watch:
+            outcome = "none"
+        elif closure_time is not None:
+            outcome = "closed"
+        elif st.opened:
+            outcome = "open"
+        elif ratio < closure_ratio:
+            outcome, closure_time = "closed", closure_time or t
+        elif ratio > 1.0:
+            outcome = "open"
+        else:
+            outcome = "partial"
+    return outcome, closure_time
 
 
 def net_used(net: Network, n: int) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Command-line interface: `vmjax simulate`, `vmjax theory ...`.
+"""Command-line interface: `vmjax simulate`, `vmjax sweep`, `vmjax theory ...`.
 
 Every expected error (bad parameters, unreadable or malformed network files) ends in one line on
 stderr, `vmjax: error: ...`, and exit status 2, without a traceback.
@@ -309,8 +309,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"vmjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _add_simulate(sub)
+    from ._cli_sweep import add_sweep_parser
     from ._cli_theory import add_theory_parser
 
+    add_sweep_parser(sub)
     add_theory_parser(sub)
     return parser
 

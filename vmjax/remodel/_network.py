@@ -34,6 +34,26 @@ class Network:
         self.dead: set[int] = set()
         self._e_cap: int | None = None
 
+    def copy(self) -> Network:
+        """An independent copy (faces, fixed mask and dead set are not shared)."""
+        new = Network.__new__(Network)
+        new.__dict__.update(self.__dict__)
+        new.faces = [list(f) for f in self.faces]
+        new.fixed = self.fixed.copy()
+        new.dead = set(self.dead)
+        return new
+
+    def wound_measures(self, x: np.ndarray) -> tuple[float, float]:
+        """Wound area and perimeter (units of sqrt(mean A0)) at positions `x`."""
+        w = self.wound
+        if not w:
+            return 0.0, 0.0
+        p = x[w]
+        q = np.roll(p, -1, axis=0)
+        area = 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
+        perim = float(np.sum(np.linalg.norm(q - p, axis=1))) / np.sqrt(float(np.mean(self.A0)))
+        return area, perim
+
     @property
     def wound(self) -> list[int]:
         return self.faces[self.n_cells]

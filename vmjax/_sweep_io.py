@@ -1,0 +1,335 @@
+"""Files of a sweep: `runs.csv`, `traces.npz` and `sweep.json`, written as runs complete.
+
+Crash safety: each flush first writes the traces of the newly completed runs to a new part
+file (`traces.parts/part-NNNNNN.npz`, atomically renamed into place), then appends their rows
+to `runs.csv` and fsyncs it. A run counts as done once its row is in `runs.csv`; on resume a
+torn last line is dropped and the file rewritten clean, so a killed sweep loses at most the runs
+of the flush in progress and never duplicates one. `finish` gathers all traces into
+`traces.npz` (sorted by run) and removes the parts.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import json
+import math
+import os
+import platform
+import time
+
+import numpy as np
+
+__all__ = ["SweepWriter", "read_existing", "load_sweep", "run_key"]
+
+_FLOAT = (
+    "gamma",
+    "p0",
+    "lambda_w",
+    "closure_time",
+    "perimeter_0",
+    "perimeter_final",
+    "area_0",
+    "area_final",
+    "t_final",
+)
+_INT = ("run", "seed", "wound_cells", "n_t1", "n_steps")
+_BOOL = ("t1",)
+
+
+def run_key(spec: dict) -> str:
+    """Identity of a run (tissue and parameters), checked on resume."""
+    return "|".join(
+        [str(spec["tissue"])]
+        + [f"{float(spec[k]):.12g}" for k in ("gamma", "p0", "lambda_w")]
+        + [str(bool(spec["t1"]))]
+    )
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return "" if not math.isfinite(float(v)) else repr(float(v))
+    return str(v)
+
+
+def _parse(col: str, s: str):
+    if col in _FLOAT:
+        return float(s) if s != "" else math.nan
+    if col in _INT:
+        return int(s)
+    if col in _BOOL:
+        if s not in ("true", "false"):
+            raise ValueError(f"bad boolean {s!r}")
+        return s == "true"
+    return s
+
+
+def _versions() -> dict:
+    import diffrax
+    import equinox
+    import jax
+    import optimistix
+
+    from ._version import __version__
+
+    return dict(
+        vmjax=__version__,
+        jax=jax.__version__,
+        jaxlib=getattr(jax, "__version_info__", None) and jax.__version__,
+        diffrax=diffrax.__version__,
+        equinox=equinox.__version__,
+        optimistix=optimistix.__version__,
+        numpy=np.__version__,
+        python=platform.python_version(),
+        platform=platform.platform(),
+    )
+
+
+def _atomic_json(path: str, obj) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2, default=_json_default)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON-able: {type(o).__name__}")
+
+
+class SweepWriter:
+    """Writes a sweep's files under `out` as runs complete."""
+
+    def __init__(self, out, config: dict, t_grid: np.ndarray, fresh: bool):
+        from ._sweep import COLUMNS
+
+        self.columns = COLUMNS
+        self.out = os.fspath(out)
+        self.t_grid = np.asarray(t_grid)
+        os.makedirs(self.out, exist_ok=True)
+        self.csv_path = os.path.join(self.out, "runs.csv")
+        self.parts = os.path.join(self.out, "traces.parts")
+        if fresh and os.path.exists(self.csv_path):
+            raise ValueError(
+                f"{self.out} already holds a sweep (runs.csv): continue it with resume "
+                "(--resume) or choose another output directory"
+            )
+        os.makedirs(self.parts, exist_ok=True)
+        if fresh or not os.path.exists(self.csv_path):
+            with open(self.csv_path, "w", newline="") as f:
+                csv.writer(f).writerow(self.columns)
+        self.started = time.time()
+        self.meta = dict(
+            config=config,
+            versions=_versions(),
+            status="running",
+            started=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        )
+        _atomic_json(os.path.join(self.out, "sweep.json"), self.meta)
+        existing = glob.glob(os.path.join(self.parts, "part-*.npz"))
+        self.n_parts = 1 + max([int(os.path.basename(p)[5:11]) for p in existing], default=-1)
+
+    def append(self, runs: list[int], rows: dict, traces: dict) -> None:
+        """Persist the completed `runs` (traces first, then their rows)."""
+        runs = sorted(runs)
+        part = os.path.join(self.parts, f"part-{self.n_parts:06d}.npz")
+        tmp = part + ".tmp.npz"
+        np.savez(
+            tmp,
+            run=np.array(runs, dtype=np.int64),
+            trace=np.array([traces[r] for r in runs]).reshape(len(runs), -1, 2),
+        )
+        os.replace(tmp, part)
+        self.n_parts += 1
+        with open(self.csv_path, "a", newline="") as f:
+            w = csv.writer(f)
+            for r in runs:
+                w.writerow([_fmt(rows[r][c]) for c in self.columns])
+            f.flush()
+            os.fsync(f.fileno())
+
+    def finish(self, rows: dict, traces: dict) -> None:
+        """Write `traces.npz` (all runs, sorted), drop the parts, mark `sweep.json` complete."""
+        order = sorted(rows)
+        tr = np.array([traces[r] for r in order]).reshape(len(order), len(self.t_grid), 2)
+        path = os.path.join(self.out, "traces.npz")
+        tmp = path + ".tmp.npz"
+        np.savez_compressed(
+            tmp,
+            t=self.t_grid,
+            run=np.array(order, dtype=np.int64),
+            area=tr[:, :, 0],
+            perimeter=tr[:, :, 1],
+        )
+        os.replace(tmp, path)
+        for p in glob.glob(os.path.join(self.parts, "part-*.npz")):
+            os.remove(p)
+        try:
+            os.rmdir(self.parts)
+        except OSError:
+            pass
+        counts: dict[str, int] = {}
+        for r in rows.values():
+            counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1
+        n_total = self.meta["config"].get("n_runs")
+        complete = n_total is None or len(rows) >= _my_share(self.meta["config"])
+        self.meta.update(
+            status="complete" if complete else "incomplete",
+            finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            wall_time_s=round(time.time() - self.started, 3),
+            n_done=len(rows),
+            outcomes=counts,
+        )
+        _atomic_json(os.path.join(self.out, "sweep.json"), self.meta)
+
+
+def _my_share(config: dict) -> int:
+    n = int(config["n_runs"])
+    i, p = config.get("process", [0, 1])
+    return len(range(i, n, p))
+
+
+def _read_csv(path: str) -> list[dict]:
+    from ._sweep import COLUMNS
+
+    with open(path, newline="") as f:
+        text = f.read()
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]  # a line torn by a kill during the write
+    reader = csv.reader(lines)
+    try:
+        header = next(reader)
+    except StopIteration:
+        return []
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise ValueError(f"{path} is not a vmjax runs.csv: missing columns {missing}")
+    rows = []
+    for n, rec in enumerate(reader, start=2):
+        if len(rec) != len(header):
+            raise ValueError(f"{path}, line {n}: expected {len(header)} fields, got {len(rec)}")
+        try:
+            rows.append({c: _parse(c, v) for c, v in zip(header, rec)})
+        except ValueError as e:
+            raise ValueError(f"{path}, line {n}: {e}") from None
+    return rows
+
+
+def _read_traces(out: str) -> dict[int, np.ndarray]:
+    traces: dict[int, np.ndarray] = {}
+    path = os.path.join(out, "traces.npz")
+    if os.path.exists(path):
+        with np.load(path) as z:
+            tr = np.stack([z["area"], z["perimeter"]], axis=-1)
+            for r, v in zip(z["run"], tr):
+                traces[int(r)] = v
+    for p in sorted(glob.glob(os.path.join(out, "traces.parts", "part-*.npz"))):
+        with np.load(p) as z:
+            for r, v in zip(z["run"], z["trace"]):
+                traces[int(r)] = v
+    return traces
+
+
+def _comparable(config: dict) -> dict:
+    return {k: v for k, v in config.items() if k not in ("process",)}
+
+
+def read_existing(out, config: dict, runs: list[dict]):
+    """Rows and traces already in `out` for a resumed sweep, after checking it is the same one.
+
+    **Raises:** `ValueError` if `out` holds a sweep of another configuration or a row that
+    does not match the grid.
+    """
+    out = os.fspath(out)
+    meta_path = os.path.join(out, "sweep.json")
+    csv_path = os.path.join(out, "runs.csv")
+    if not os.path.exists(csv_path):
+        return {}, {}
+    if os.path.exists(meta_path):
+        with open(meta_path) as f:
+            try:
+                old = json.load(f)["config"]
+            except (json.JSONDecodeError, KeyError):
+                raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
+        a, b = (
+            _comparable(json.loads(json.dumps(old))),
+            _comparable(json.loads(json.dumps(config, default=_json_default))),
+        )
+        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        if diff:
+            raise ValueError(
+                f"{out} holds a different sweep (differs in {', '.join(diff)}): resume it with "
+                "the same settings, or choose another output directory"
+            )
+    traces = _read_traces(out)
+    by_run = {r["run"]: r for r in runs}
+    rows: dict[int, dict] = {}
+    for row in _read_csv(csv_path):
+        spec = by_run.get(row["run"])
+        if spec is None or run_key(spec) != run_key(row):
+            raise ValueError(f"{csv_path}: run {row['run']} does not belong to this sweep's grid")
+        if row["run"] in traces:  # a row without its traces is rerun
+            rows[row["run"]] = row
+    # Rewrite runs.csv clean: no torn line, no duplicates, only runs with traces.
+    from ._sweep import COLUMNS
+
+    tmp = csv_path + ".tmp"
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for r in sorted(rows):
+            w.writerow([_fmt(rows[r][c]) for c in COLUMNS])
+    os.replace(tmp, csv_path)
+    return rows, {r: traces[r] for r in rows}
+
+
+def load_sweep(out):
+    """Read a sweep's results back from its directory (all `process-*` parts merged).
+
+    **Returns:** a `SweepResult`.
+
+    **Raises:** `ValueError` if `out` holds no sweep or a malformed file.
+    """
+    from ._sweep import COLUMNS, SweepResult
+
+    out = os.fspath(out)
+    dirs = sorted(glob.glob(os.path.join(out, "process-*"))) or [out]
+    rows: dict[int, dict] = {}
+    traces: dict[int, np.ndarray] = {}
+    config = None
+    t = None
+    for d in dirs:
+        csv_path = os.path.join(d, "runs.csv")
+        meta_path = os.path.join(d, "sweep.json")
+        if not os.path.exists(csv_path) or not os.path.exists(meta_path):
+            raise ValueError(f"{d} holds no vmjax sweep (runs.csv and sweep.json)")
+        with open(meta_path) as f:
+            try:
+                config = json.load(f)["config"]
+            except (json.JSONDecodeError, KeyError):
+                raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
+        tr = _read_traces(d)
+        for row in _read_csv(csv_path):
+            if row["run"] in tr:
+                rows[row["run"]] = row
+                traces[row["run"]] = tr[row["run"]]
+        n = int(math.floor(config["t_max"] / config["save_every"] + 1e-9))
+        t = np.arange(n + 1) * config["save_every"]
+    order = sorted(rows)
+    table = {c: np.array([rows[i][c] for i in order]) for c in COLUMNS}
+    tr = np.array([traces[i] for i in order]).reshape(len(order), len(t), 2)
+    return SweepResult(
+        table=table,
+        t=t,
+        area=tr[:, :, 0],
+        perimeter=tr[:, :, 1],
+        config=dict(config, process=[0, 1]),
+        out=out,
+    )

@@ -1,0 +1,33 @@
+"""Analysis of parameter sweeps: closure thresholds, the paper's fits and its Figs. 4-6.
+
+A sweep's result table (`dict[str, numpy.ndarray]`, one row per run; or a `SweepResult` with
+`.table`, `.t`, `.perimeter`, `.area`) goes in; thresholds, fits and figures come out. Host code
+in numpy and matplotlib; see `docs/analysis.md`.
+
+- `closure_thresholds` brackets $\\lambda_\\mathrm{clo}(p_0)$ per network and across networks,
+  `threshold_points` picks the rows to fit;
+- `fit_threshold_line` fits $\\lambda_\\mathrm{clo} = A (B - p_0)$ -> `ThresholdFit`;
+- `fit_closure_times` fits $t = C (\\lambda_W - \\lambda_\\mathrm{clo})^{-D}$ -> `ClosureTimeFit`;
+- `theory_threshold`: the mean-field Eq. 10, for comparison;
+- `plot_regime_diagram` (Fig. 4), `plot_perimeter_traces` (Fig. 5), `plot_threshold_fit` and
+  `plot_closure_times` (Fig. 6), and `sweep_figures` writing all four -> `SweepFigures`;
+- `select` picks rows (one group) of a table.
+"""
+
+from ._figures import OUTCOME_STYLES as OUTCOME_STYLES
+from ._figures import SweepFigures as SweepFigures
+from ._figures import plot_closure_times as plot_closure_times
+from ._figures import plot_perimeter_traces as plot_perimeter_traces
+from ._figures import plot_regime_diagram as plot_regime_diagram
+from ._figures import plot_threshold_fit as plot_threshold_fit
+from ._figures import sweep_figures as sweep_figures
+from ._fits import ClosureTimeFit as ClosureTimeFit
+from ._fits import ThresholdFit as ThresholdFit
+from ._fits import fit_closure_times as fit_closure_times
+from ._fits import fit_threshold_line as fit_threshold_line
+from ._thresholds import GROUP_BY as GROUP_BY
+from ._thresholds import OUTCOMES as OUTCOMES
+from ._thresholds import closure_thresholds as closure_thresholds
+from ._thresholds import select as select
+from ._thresholds import theory_threshold as theory_threshold
+from ._thresholds import threshold_points as threshold_points
