@@ -81,7 +81,7 @@ def shared_forces(y, topo: Topology, params: Params):
         )
 
     g = jax.grad(total)(xyb)
-    return -jnp.transpose(g, (2, 0, 1)) * topo.mobile
+    return -jnp.transpose(g, (2, 0, 1)) * topo.mobile[None, None, :]
 
 
 def _any_batched(tree) -> bool:

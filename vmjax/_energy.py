@@ -78,8 +78,12 @@ def energy_from_faces(area, perim, inv_A0, inv_sqrt_A0, wound_scale, params: Par
         v = jnp.asarray(v)
         return v.reshape(lead + (-1,)) if lead and v.ndim <= len(lead) else v
 
-    a = area[..., :c] * inv_A0
-    p = perim[..., :c] * inv_sqrt_A0
+    def lift(v):  # per-cell arrays to the rank of the face arrays (explicit broadcasting)
+        v = jnp.asarray(v)
+        return v.reshape((1,) * (area.ndim - v.ndim) + v.shape)
+
+    a = area[..., :c] * lift(inv_A0)
+    p = perim[..., :c] * lift(inv_sqrt_A0)
     cells = (
         0.5 * per(params.k) * (a - 1.0) ** 2 + 0.5 * per(params.gamma) * (p - per(params.p0)) ** 2
     )
