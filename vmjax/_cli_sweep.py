@@ -53,6 +53,16 @@ DEFAULTS = dict(
     json=False,
 )
 
+_VORONOI = dict(
+    network="voronoi",
+    n_cells=225,
+    n_networks=10,
+    wound_cells=1,
+    gamma="1.84",
+    p0="3.00:3.80:0.05",
+    lambda_w="0:1.5:0.1",
+    relax_time=2.5,
+)
 _HEX = dict(network="hex", rows=15, cols=15, gamma="1.429", p0="2.90:3.80:0.03")
 #: The paper's setups (Sec. 3). lambda_W ranges are vmjax's choice: they bracket the mean-field
 #: closure threshold lambda_clo(p0), which grows like sqrt(N_W).
@@ -61,28 +71,8 @@ PRESETS = {
     "hex-nw1-no-t1": dict(_HEX, wound_cells=1, lambda_w="0:1.5:0.1", t1=False),
     "hex-nw10": dict(_HEX, wound_cells=10, lambda_w="0:4.0:0.2", t1=True),
     "hex-nw10-no-t1": dict(_HEX, wound_cells=10, lambda_w="0:4.0:0.2", t1=False),
-    "voronoi-nw1": dict(
-        network="voronoi",
-        n_cells=225,
-        n_networks=10,
-        wound_cells=1,
-        gamma="1.84",
-        p0="3.00:3.80:0.05",
-        lambda_w="0:1.5:0.1",
-        relax_time=2.5,
-        t1=True,
-    ),
-    "voronoi-nw1-no-t1": dict(
-        network="voronoi",
-        n_cells=225,
-        n_networks=10,
-        wound_cells=1,
-        gamma="1.84",
-        p0="3.00:3.80:0.05",
-        lambda_w="0:1.5:0.1",
-        relax_time=2.5,
-        t1=False,
-    ),
+    "voronoi-nw1": dict(_VORONOI, t1=True),
+    "voronoi-nw1-no-t1": dict(_VORONOI, t1=False),
 }
 
 _TYPES = dict(

@@ -488,31 +488,24 @@ def sweep(
     for row in done_rows.values():
         bar.record(row["outcome"], update=False)
     if todo:
-        _run_batched(
-            named,
-            todo,
-            n_slots,
-            devices,
-            t_max,
-            l_min,
-            l_new,
-            solver_obj,
-            controller,
-            dt if fixed_step else None,
-            steps_per_round,
-            max_steps,
-            measure,
-            closure_ratio,
-            open_ratio,
-            t_grid,
-            np_dtype,
-            writer,
-            done_rows,
-            done_traces,
-            bar,
-            flush_every,
-            _stop_after,
+        plan = _Plan(
+            t_max=t_max,
+            l_min=l_min,
+            l_new=l_new,
+            solver=solver_obj,
+            controller=controller,
+            dt0=dt if fixed_step else None,
+            steps_per_round=steps_per_round,
+            max_steps=int(max_steps),
+            measure=measure,
+            closure_ratio=closure_ratio,
+            open_ratio=open_ratio,
+            t_grid=t_grid,
+            np_dtype=np_dtype,
+            flush_every=float(flush_every),
+            stop_after=_stop_after,
         )
+        _run_batched(named, todo, n_slots, devices, plan, writer, done_rows, done_traces, bar)
     bar.close()
     if writer is not None:
         writer.finish(done_rows, done_traces)
@@ -595,31 +588,32 @@ def _new_member(tpl: dict, spec, closure_ratio, open_ratio, n_t) -> _Member:
     )
 
 
-def _run_batched(
-    named,
-    todo,
-    n_slots,
-    devices,
-    t_max,
-    l_min,
-    l_new,
-    solver_obj,
-    controller,
-    dt0,
-    steps_per_round,
-    max_steps,
-    measure,
-    closure_ratio,
-    open_ratio,
-    t_grid,
-    np_dtype,
-    writer,
-    done_rows,
-    done_traces,
-    bar,
-    flush_every,
-    stop_after,
-):
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """The run settings of a sweep, shared by every member."""
+
+    t_max: float
+    l_min: float
+    l_new: float
+    solver: Any
+    controller: Any
+    dt0: float | None
+    steps_per_round: int
+    max_steps: int
+    measure: str
+    closure_ratio: float
+    open_ratio: float
+    t_grid: np.ndarray
+    np_dtype: Any
+    flush_every: float
+    stop_after: int | None
+
+
+def _run_batched(named, todo, n_slots, devices, plan: _Plan, writer, done_rows, done_traces, bar):
+    t_max, l_min, l_new = plan.t_max, plan.l_min, plan.l_new
+    t_grid, np_dtype, measure = plan.t_grid, plan.np_dtype, plan.measure
+    closure_ratio, open_ratio = plan.closure_ratio, plan.open_ratio
+    max_steps, flush_every, stop_after = plan.max_steps, plan.flush_every, plan.stop_after
     k_measure = 0 if measure == "area" else 1
     caps = _Caps(
         v=max(n.tissue.n_vertices for n in named),
@@ -628,10 +622,10 @@ def _run_batched(
         w=max(32, 2 * max(len(n.tissue.wound) for n in named)),
     )
     cfg = SegmentConfig(
-        solver=solver_obj,
-        controller=controller,
-        dt0=dt0,
-        max_steps=int(steps_per_round),
+        solver=plan.solver,
+        controller=plan.controller,
+        dt0=plan.dt0,
+        max_steps=int(plan.steps_per_round),
         measure=measure,
         use_t1=any(r["t1"] for r in todo),
         watch_wound=True,
@@ -753,7 +747,8 @@ def _run_batched(
             else:
                 leaves = tuple(topo[k] for k in _TOPO_FIELDS)
             fn = _round_fn(cfg, caps.c, devices, shared)
-            res = fn(j_tmax, j_lmin, j_ts, leaves, y, t0, par, wound_idx, close, opn, m0)
+            with _dynamics.checks_without_callbacks():  # cacheable compilation
+                res = fn(j_tmax, j_lmin, j_ts, leaves, y, t0, par, wound_idx, close, opn, m0)
             res = jax.device_get(res)
             for i, mem in enumerate(members):
                 if mem is None:
