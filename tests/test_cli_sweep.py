@@ -36,6 +36,11 @@ def test_range_syntax_includes_stop():
     assert parse_values("p0", "3.5, 3.6,3.7") == [3.5, 3.6, 3.7]
     assert parse_values("p0", [3.5, 4]) == [3.5, 4.0]
     assert parse_values("p0", 3.5) == [3.5]
+    assert parse_values("x", "1e-20:5e-20:1e-20") == [1e-20, 2e-20, 3e-20, 4e-20, 5e-20]
+    assert parse_values("x", "-1:1:0.5") == [-1.0, -0.5, 0.0, 0.5, 1.0]
+    assert parse_values("x", "0.1:0.3:0.1") == [0.1, 0.2, 0.3]
+    with pytest.raises(ValueError, match="not a number"):
+        parse_values("p0", [True])
 
 
 @pytest.mark.parametrize(

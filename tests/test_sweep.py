@@ -90,6 +90,46 @@ def test_adaptive_solver_equals_loop(hex_tissue):
         assert row["n_steps"] == ref.n_steps
 
 
+def test_networks_of_different_sizes():
+    """Members padded to a common capacity (different vertex, edge and cell counts: the wound
+    and dummy faces are renumbered) give the runs of their own networks."""
+    nets = {
+        "a": vmjax.make_wound(perturbed(vmjax.hexagonal_tissue(9, 9), 0.01, seed=1), 1),
+        "b": vmjax.make_wound(perturbed(vmjax.hexagonal_tissue(7, 8), 0.01, seed=2), 1),
+    }
+    res = vmjax.sweep(nets, dict(p0=[3.6], lambda_w=[0.1, 0.5]), T_MAX, slots=4)
+    assert list(res.table["tissue"]) == ["a", "a", "b", "b"]
+    _check_against_simulate(res, nets)
+
+
+def test_step_limit_boundary(hex_tissue):
+    """A run that ends in exactly `max_steps` steps is not a failure."""
+    first = vmjax.sweep(hex_tissue, dict(p0=[3.7], lambda_w=[1.5]), T_MAX)
+    n = int(first.table["n_steps"][0])
+    res = vmjax.sweep(hex_tissue, dict(p0=[3.7], lambda_w=[1.5]), T_MAX, max_steps=n)
+    assert res.table["outcome"][0] == "closed" and res.table["status"][0] == "ok"
+
+
+def test_process_shares_and_layout(hex_tissue, tmp_path):
+    """`process=(i, P)` runs every P-th run into out/process-i; load_sweep merges the parts and
+    checks the layout; resuming with another process count is refused."""
+    out = tmp_path / "mp"
+    parts = [vmjax.sweep(hex_tissue, GRID, T_MAX, out=out, process=(i, 2)) for i in range(2)]
+    assert list(parts[0].table["run"]) == [0, 2, 4] and list(parts[1].table["run"]) == [1, 3, 5]
+    merged = vmjax.load_sweep(out)
+    ref = vmjax.sweep(hex_tissue, GRID, T_MAX)
+    assert list(merged.table["outcome"]) == list(ref.table["outcome"])
+    with pytest.raises(ValueError, match="same number of processes"):
+        vmjax.sweep(hex_tissue, GRID, T_MAX, out=out, resume=True)
+    with pytest.raises(ValueError, match="different sweep"):
+        vmjax.sweep(hex_tissue, GRID, T_MAX, out=out, resume=True, process=(0, 3))
+    import shutil
+
+    shutil.rmtree(out / "process-1")
+    with pytest.raises(ValueError, match="expected process-0 .. process-1"):
+        vmjax.load_sweep(out)
+
+
 def test_table_columns_and_values(hex_tissue, tmp_path):
     res = vmjax.sweep(hex_tissue, GRID, T_MAX, out=tmp_path / "s")
     for c in (
@@ -137,14 +177,15 @@ def test_table_columns_and_values(hex_tissue, tmp_path):
     np.testing.assert_allclose(back.perimeter, res.perimeter, equal_nan=True)
 
 
-def test_resume_after_interruption(hex_tissue, tmp_path):
+def test_resume_after_interruption(hex_tissue, tmp_path, monkeypatch):
     """A sweep killed part-way and resumed gives the uninterrupted table, without duplicates."""
     full = vmjax.sweep(hex_tissue, GRID, T_MAX, slots=2, out=tmp_path / "full")
     out = tmp_path / "cut"
     part = vmjax.sweep(hex_tissue, GRID, T_MAX, slots=2, out=out, flush_every=0.0, _stop_after=3)
     assert 3 <= len(part) < 6
     meta = json.loads((out / "sweep.json").read_text())
-    assert meta["status"] == "incomplete"
+    assert meta["status"] == "running"
+    assert not (out / "traces.npz").exists() and list((out / "traces.parts").glob("part-*"))
     # A kill in the middle of a write leaves a torn last line.
     with open(out / "runs.csv", "a") as f:
         f.write("5,1.429,3.7,0.6,tissue-0,-1,1,tr")
@@ -166,9 +207,29 @@ def test_resume_after_interruption(hex_tissue, tmp_path):
         else:
             assert list(a) == list(b), c
     np.testing.assert_allclose(res.area, full.area, rtol=1e-12, equal_nan=True)
-    # Nothing done before was rerun: its rows are the interrupted sweep's own.
+    assert done <= set(res.table["run"])
+    # A complete sweep resumed reruns nothing, and its files are left as they were.
+    before = (out / "runs.csv").read_bytes()
+
+    def no_rerun(*a, **k):
+        raise AssertionError("a complete sweep was run again")
+
+    monkeypatch.setattr(vmjax._sweep, "_run_batched", no_rerun)
     again = vmjax.sweep(hex_tissue, GRID, T_MAX, out=out, resume=True)
-    assert list(again.table["run"]) == list(range(6)) and done <= set(again.table["run"])
+    assert list(again.table["run"]) == list(range(6))
+    assert (out / "runs.csv").read_bytes() == before
+
+
+def test_resume_skips_a_torn_trace_part(hex_tissue, tmp_path):
+    """A part file truncated by a kill is ignored: its runs are simply run again."""
+    out = tmp_path / "torn"
+    vmjax.sweep(hex_tissue, GRID, T_MAX, slots=2, out=out, flush_every=0.0, _stop_after=4)
+    parts = sorted((out / "traces.parts").glob("part-*.npz"))
+    assert parts
+    parts[-1].write_bytes(parts[-1].read_bytes()[:40])
+    res = vmjax.sweep(hex_tissue, GRID, T_MAX, slots=2, out=out, resume=True)
+    assert list(res.table["run"]) == list(range(6))
+    assert np.all(np.isfinite(res.area[:, 0]))
 
 
 def test_failing_member_is_recorded(hex_tissue):

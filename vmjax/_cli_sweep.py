@@ -116,8 +116,8 @@ _TYPES = dict(
 def parse_values(name: str, spec) -> list[float]:
     """Values of a grid axis: `START:STOP:STEP` (STOP included), `a,b,c`, or one number.
 
-    `2.90:3.80:0.03` gives the 31 values 2.90, 2.93, ..., 3.80 (rounded to the step's decimals,
-    so that 3.80 is hit exactly despite floating-point steps).
+    `2.90:3.80:0.03` gives the 31 values 2.90, 2.93, ..., 3.80 (rounded to 12 significant
+    digits, so that 3.80 is hit exactly despite floating-point steps).
     """
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         vals = [float(spec)]
@@ -137,8 +137,8 @@ def parse_values(name: str, spec) -> list[float]:
             n = int(math.floor((stop - start) / step + 1e-9))
             if n > 1_000_000:
                 raise ValueError(f"--{_flag(name)} {s!r} has more than a million values")
-            decimals = max(_decimals(p) for p in parts)
-            vals = [round(start + i * step, decimals + 2) for i in range(n + 1)]
+            # 12 significant digits remove the round-off of start + i * step (3.8000000000000003)
+            vals = [float(f"{start + i * step:.12g}") for i in range(n + 1)]
         else:
             vals = [_number(name, p) for p in s.split(",") if p.strip() != ""]
     if not vals:
@@ -146,14 +146,9 @@ def parse_values(name: str, spec) -> list[float]:
     return vals
 
 
-def _decimals(s: str) -> int:
-    s = s.strip().lower()
-    if "e" in s:
-        return 12
-    return len(s.split(".")[1]) if "." in s else 0
-
-
 def _number(name, v) -> float:
+    if isinstance(v, bool):
+        raise ValueError(f"--{_flag(name)}: {v!r} is not a number")
     try:
         f = float(v)
     except (TypeError, ValueError):
@@ -245,6 +240,8 @@ def _load_toml(path: str) -> dict:
     for k, v in data.items():
         key = k.replace("-", "_")
         if key == "no_t1":
+            if not isinstance(v, bool):
+                raise ValueError(f"{path}: {k} must be true or false")
             key, v = "t1", not v
         if key not in _TYPES or key in ("resume",):
             raise ValueError(f"{path}: unknown setting {k!r}")
@@ -293,9 +290,11 @@ def _networks(s, params_for_relax):
 
     from ._sweep import NamedTissue
 
-    for name in ("rows", "cols", "n_cells", "n_networks", "lloyd"):
-        if s[name] < 1 and name != "lloyd":
+    for name in ("rows", "cols", "n_cells", "n_networks"):
+        if s[name] < 1:
             raise ValueError(f"--{_flag(name)} must be >= 1, got {s[name]}")
+    if s["lloyd"] < 0:
+        raise ValueError(f"--lloyd must be >= 0, got {s['lloyd']}")
     if s["wound_cells"] < 1:
         raise ValueError(
             f"--wound-cells must be >= 1 (a sweep needs a wound), got {s['wound_cells']}"

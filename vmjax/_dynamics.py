@@ -6,8 +6,6 @@ and performs topology changes lives in `_simulate.py`.
 
 from __future__ import annotations
 
-import contextlib
-
 import diffrax
 import equinox as eqx
 import jax
@@ -45,30 +43,6 @@ def wound_polygon_measures(y, wound_idx, wound_scale):
     ok = d2 > 0
     perim = jnp.sum(jnp.where(ok, jnp.sqrt(jnp.where(ok, d2, 1.0)), 0.0))
     return area, perim * wound_scale
-
-
-@contextlib.contextmanager
-def checks_without_callbacks():
-    """Trace with equinox's runtime checks returning NaN instead of raising via a callback.
-
-    diffrax checks its arguments (`(t1 - t0) * dt0 >= 0`, save times in `[t0, t1]`) with
-    `eqx.error_if`, which in its default mode lowers to a host callback; XLA executables with
-    host callbacks are never written to JAX's persistent compilation cache, so every process
-    would compile the segment again (~5 s). The arguments are valid by construction here, and a
-    NaN result is how a failure shows in a batch member anyway (its row says "failed"). The
-    setting is read at trace time, so wrapping the (first) call of a jitted function suffices.
-    """
-    import equinox._errors as errors  # private: skipped if equinox changes it
-
-    old = getattr(errors, "EQX_ON_ERROR", None)
-    if old != "raise":  # "nan"/"off" already, "breakpoint" for debugging, or unknown
-        yield
-        return
-    errors.EQX_ON_ERROR = "nan"
-    try:
-        yield
-    finally:
-        errors.EQX_ON_ERROR = old
 
 
 def batched_vector_field(t, y, args):

@@ -337,7 +337,7 @@ def simulate(
         if len(net.wound) > w_cap:  # the wound gained sides by T1s: grow (one recompile)
             w_cap = 2 * len(net.wound)
         wound_idx = _wound_index(net.wound, w_cap)
-        with precision, _dynamics.checks_without_callbacks():
+        with precision:
             out = _dynamics.segment(
                 cfg,
                 np.ascontiguousarray(x.T, dtype=np_dtype),

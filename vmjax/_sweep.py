@@ -13,6 +13,8 @@ members stop costing work and array shapes never change (no recompilation).
 from __future__ import annotations
 
 import dataclasses
+import glob
+import hashlib
 import itertools
 import math
 import os
@@ -186,6 +188,16 @@ def expand_grid(grid: dict, tissues: Sequence[NamedTissue], t1_default: bool) ->
             )
         )
     return runs
+
+
+def _tissue_hash(t: Tissue) -> str:
+    """Fingerprint of a network (geometry, faces, wound, fixed vertices, A0), checked on resume."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(t.vertices, dtype=np.float64).tobytes())
+    h.update(repr((tuple(map(tuple, t.cells)), tuple(t.wound))).encode())
+    h.update(np.asarray(t.fixed, dtype=bool).tobytes())
+    h.update(np.asarray(t.A0, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
 
 
 def _named(tissues) -> list[NamedTissue]:
@@ -422,10 +434,17 @@ def sweep(
     import diffrax
 
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
+    if isinstance(solver_obj, diffrax.AbstractImplicitSolver):
+        raise ValueError(
+            f"sweep needs an explicit solver (its batched forces are forward-only), got "
+            f"{type(solver_obj).__name__}; use simulate for implicit solvers"
+        )
     if fixed_step:
         dt = _check_positive("dt", dt)
     if resume and out is None:
         raise ValueError("resume=True needs the output directory `out`")
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     devices = tuple(jax.local_devices() if devices is None else devices)
     if not devices:
         raise ValueError("no devices to run on")
@@ -435,10 +454,22 @@ def sweep(
     if not 0 <= p_index < p_count:
         raise ValueError(f"process must be (index, count) with 0 <= index < count, got {process}")
     mine = [r for r in runs if r["run"] % p_count == p_index]
-    if out is not None and p_count > 1:
-        out = os.path.join(os.fspath(out), f"process-{p_index}")
+    if out is not None:
+        has_parts = bool(glob.glob(os.path.join(os.fspath(out), "process-*")))
+        has_root = os.path.exists(os.path.join(os.fspath(out), "runs.csv"))
+        if (p_count == 1 and has_parts) or (p_count > 1 and has_root):
+            raise ValueError(
+                f"{out} holds a sweep run by {'several processes' if has_parts else 'one process'}"
+                f"; continue it with the same number of processes, or use another directory"
+            )
+        if p_count > 1:
+            out = os.path.join(os.fspath(out), f"process-{p_index}")
 
     n_grid = int(math.floor(t_max / save_every + 1e-9))
+    if n_grid > 100_000:
+        raise ValueError(
+            f"save_every = {save_every} gives {n_grid} records per run; use a coarser grid"
+        )
     t_grid = np.arange(n_grid + 1) * save_every
     np_dtype = np.float64 if dtype == "float64" else np.float32
     config = dict(
@@ -449,6 +480,7 @@ def sweep(
                 seed=int(n.seed),
                 n_cells=n.tissue.n_cells,
                 wound_cells=n.tissue.n_wound_cells,
+                sha256=_tissue_hash(n.tissue),
             )
             for n in named
         ],
@@ -463,6 +495,8 @@ def sweep(
         rtol=None if fixed_step else rtol,
         atol=None if fixed_step else atol,
         save_every=save_every,
+        steps_per_round=steps_per_round,
+        max_steps=int(max_steps),
         closure_ratio=closure_ratio,
         open_ratio=open_ratio,
         measure=measure,
@@ -507,7 +541,9 @@ def sweep(
         )
         _run_batched(named, todo, n_slots, devices, plan, writer, done_rows, done_traces, bar)
     bar.close()
-    if writer is not None:
+    # `_stop_after` (tests) stops as a kill would: the files stay as they are mid-sweep.
+    killed = _stop_after is not None and len(done_rows) < len(mine)
+    if writer is not None and not killed:
         writer.finish(done_rows, done_traces)
 
     order = sorted(done_rows)
@@ -726,63 +762,64 @@ def _run_batched(named, todo, n_slots, devices, plan: _Plan, writer, done_rows, 
                 members[i] = mem
                 load(i, mem)
 
-    with jax.enable_x64(np_dtype == np.float64):
-        j_lmin = np.asarray(l_min, dtype=np_dtype)
-        j_tmax = np.asarray(t_max, dtype=np_dtype)
-        refill()
-        while any(m is not None for m in members):
-            need_w = max(len(m.net.wound) for m in members if m is not None)
-            if need_w > caps.w:  # a wound gained sides by T1s: grow (one recompile)
-                caps.w = 2 * need_w
-                wound_idx = _grow(wound_idx, caps.w)
-                for i, m in enumerate(members):
-                    if m is not None:
-                        wound_idx[i] = _wound_index(m.net.wound, caps.w)
-            # One topology for the whole batch while every member still has its tissue's
-            # initial one (no T1 yet): the faster shared layout; else each member its own.
-            active = [m for m in members if m is not None]
-            shared = len({m.topo_id for m in active}) == 1 and active[0].topo_id[0] == "tissue"
-            if shared:
-                leaves = tuple(active[0].arrays[k] for k in _TOPO_FIELDS)
-            else:
-                leaves = tuple(topo[k] for k in _TOPO_FIELDS)
-            fn = _round_fn(cfg, caps.c, devices, shared)
-            with _dynamics.checks_without_callbacks():  # cacheable compilation
-                res = fn(j_tmax, j_lmin, j_ts, leaves, y, t0, par, wound_idx, close, opn, m0)
-            res = jax.device_get(res)
-            for i, mem in enumerate(members):
-                if mem is None:
-                    continue
-                _advance(
-                    mem,
-                    i,
-                    res,
-                    t_grid,
-                    t_max,
-                    l_min,
-                    l_new,
-                    k_measure,
-                    max_steps,
-                    np_dtype,
-                )
-                if mem.done:
-                    finish(i, mem)
-                else:
-                    if mem.reload:
-                        mem.arrays = None
-                        mem.topo_id = ("own", mem.spec["run"])
-                    load(i, mem)
+    try:
+        with jax.enable_x64(np_dtype == np.float64):
+            j_lmin = np.asarray(l_min, dtype=np_dtype)
+            j_tmax = np.asarray(t_max, dtype=np_dtype)
             refill()
-            now = time.monotonic()
-            if writer is not None and pending and now - last_flush >= flush_every:
-                writer.append(pending, done_rows, done_traces)
-                pending.clear()
-                last_flush = now
-            if stop_after is not None and n_finished >= stop_after:
-                break
-    if writer is not None and pending:
-        writer.append(pending, done_rows, done_traces)
-        pending.clear()
+            while any(m is not None for m in members):
+                need_w = max(len(m.net.wound) for m in members if m is not None)
+                if need_w > caps.w:  # a wound gained sides by T1s: grow (one recompile)
+                    caps.w = 2 * need_w
+                    wound_idx = _grow(wound_idx, caps.w)
+                    for i, m in enumerate(members):
+                        if m is not None:
+                            wound_idx[i] = _wound_index(m.net.wound, caps.w)
+                # One topology for the whole batch while every member still has its tissue's
+                # initial one (no T1 yet): the faster shared layout; else each member its own.
+                active = [m for m in members if m is not None]
+                shared = len({m.topo_id for m in active}) == 1 and active[0].topo_id[0] == "tissue"
+                if shared:
+                    leaves = tuple(active[0].arrays[k] for k in _TOPO_FIELDS)
+                else:
+                    leaves = tuple(topo[k] for k in _TOPO_FIELDS)
+                fn = _round_fn(cfg, caps.c, devices, shared)
+                res = fn(j_tmax, j_lmin, j_ts, leaves, y, t0, par, wound_idx, close, opn, m0)
+                res = jax.device_get(res)
+                for i, mem in enumerate(members):
+                    if mem is None:
+                        continue
+                    _advance(
+                        mem,
+                        i,
+                        res,
+                        t_grid,
+                        t_max,
+                        l_min,
+                        l_new,
+                        k_measure,
+                        max_steps,
+                        np_dtype,
+                    )
+                    if mem.done:
+                        finish(i, mem)
+                    else:
+                        if mem.reload:
+                            mem.arrays = None
+                            mem.topo_id = ("own", mem.spec["run"])
+                        load(i, mem)
+                refill()
+                now = time.monotonic()
+                if writer is not None and pending and now - last_flush >= flush_every:
+                    writer.append(pending, done_rows, done_traces)
+                    pending.clear()
+                    last_flush = now
+                if stop_after is not None and n_finished >= stop_after:
+                    break
+    finally:  # also on an interrupt or error: what has finished is written
+        if writer is not None and pending:
+            writer.append(pending, done_rows, done_traces)
+            pending.clear()
 
 
 def _grow(wound_idx, w_cap):
@@ -830,11 +867,6 @@ def _advance(mem, i, res, t_grid, t_max, l_min, l_new, k_measure, max_steps, np_
         mem.done = True
         return
     mem.x = yv
-    if mem.n_steps >= max_steps:
-        mem.st.status = f"step limit: more than max_steps = {max_steps} solver steps"
-        mem.st.outcome = "failed"
-        mem.done = True
-        return
     ops: list = []
     if mask.any():
         after_segment(
@@ -846,6 +878,10 @@ def _advance(mem, i, res, t_grid, t_max, l_min, l_new, k_measure, max_steps, np_
         if mem.st.outcome is None:
             mem.last_ratio = mem.net.wound_measures(mem.x)[k_measure] / mem.m0
     if mem.st.outcome is not None or t_end >= t_max * (1 - 1e-12):
+        mem.done = True
+    elif mem.n_steps > max_steps:  # per run (simulate's limit is per segment)
+        mem.st.status = f"step limit: more than max_steps = {max_steps} solver steps"
+        mem.st.outcome = "failed"
         mem.done = True
 
 

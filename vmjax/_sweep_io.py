@@ -139,12 +139,15 @@ class SweepWriter:
         """Persist the completed `runs` (traces first, then their rows)."""
         runs = sorted(runs)
         part = os.path.join(self.parts, f"part-{self.n_parts:06d}.npz")
-        tmp = part + ".tmp.npz"
-        np.savez(
-            tmp,
-            run=np.array(runs, dtype=np.int64),
-            trace=np.array([traces[r] for r in runs]).reshape(len(runs), -1, 2),
-        )
+        tmp = os.path.join(self.parts, f"tmp-{self.n_parts:06d}")  # not matched by part-*.npz
+        with open(tmp, "wb") as f:
+            np.savez(
+                f,
+                run=np.array(runs, dtype=np.int64),
+                trace=np.array([traces[r] for r in runs]).reshape(len(runs), -1, 2),
+            )
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, part)
         self.n_parts += 1
         with open(self.csv_path, "a", newline="") as f:
@@ -159,14 +162,17 @@ class SweepWriter:
         order = sorted(rows)
         tr = np.array([traces[r] for r in order]).reshape(len(order), len(self.t_grid), 2)
         path = os.path.join(self.out, "traces.npz")
-        tmp = path + ".tmp.npz"
-        np.savez_compressed(
-            tmp,
-            t=self.t_grid,
-            run=np.array(order, dtype=np.int64),
-            area=tr[:, :, 0],
-            perimeter=tr[:, :, 1],
-        )
+        tmp = os.path.join(self.out, "traces.tmp")
+        with open(tmp, "wb") as f:
+            np.savez_compressed(
+                f,
+                t=self.t_grid,
+                run=np.array(order, dtype=np.int64),
+                area=tr[:, :, 0],
+                perimeter=tr[:, :, 1],
+            )
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
         for p in glob.glob(os.path.join(self.parts, "part-*.npz")):
             os.remove(p)
@@ -223,22 +229,38 @@ def _read_csv(path: str) -> list[dict]:
 
 
 def _read_traces(out: str) -> dict[int, np.ndarray]:
+    """Traces in `out`: `traces.npz` and the part files of an unfinished sweep.
+
+    A part file torn by a kill (it cannot be read) is skipped: its runs have no traces and are
+    rerun on resume.
+    """
     traces: dict[int, np.ndarray] = {}
     path = os.path.join(out, "traces.npz")
     if os.path.exists(path):
-        with np.load(path) as z:
-            tr = np.stack([z["area"], z["perimeter"]], axis=-1)
-            for r, v in zip(z["run"], tr):
-                traces[int(r)] = v
+        try:
+            with open(path, "rb") as fh, np.load(fh) as z:
+                tr = np.stack([z["area"], z["perimeter"]], axis=-1)
+                runs = z["run"]
+        except Exception as e:  # zipfile, pickle or key errors of a damaged file
+            raise ValueError(f"{path} is damaged or not a vmjax traces.npz ({e})") from None
+        for r, v in zip(runs, tr):
+            traces[int(r)] = v
     for p in sorted(glob.glob(os.path.join(out, "traces.parts", "part-*.npz"))):
-        with np.load(p) as z:
-            for r, v in zip(z["run"], z["trace"]):
-                traces[int(r)] = v
+        try:
+            with open(p, "rb") as fh, np.load(fh) as z:
+                pairs = list(zip(z["run"], z["trace"]))
+        except Exception:
+            continue
+        for r, v in pairs:
+            traces[int(r)] = v
     return traces
 
 
 def _comparable(config: dict) -> dict:
-    return {k: v for k, v in config.items() if k not in ("process",)}
+    # The process index differs between the folders of one sweep; their count must not.
+    out = dict(config)
+    out["process"] = list(config.get("process", [0, 1]))[1:]
+    return out
 
 
 def read_existing(out, config: dict, runs: list[dict]):
@@ -252,28 +274,32 @@ def read_existing(out, config: dict, runs: list[dict]):
     csv_path = os.path.join(out, "runs.csv")
     if not os.path.exists(csv_path):
         return {}, {}
-    if os.path.exists(meta_path):
-        with open(meta_path) as f:
-            try:
-                old = json.load(f)["config"]
-            except (json.JSONDecodeError, KeyError):
-                raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
-        a, b = (
-            _comparable(json.loads(json.dumps(old))),
-            _comparable(json.loads(json.dumps(config, default=_json_default))),
+    if not os.path.exists(meta_path):
+        if _read_csv(csv_path):
+            raise ValueError(f"{out} has runs.csv but no sweep.json: cannot check it is this sweep")
+        return {}, {}
+    with open(meta_path) as f:
+        try:
+            old = json.load(f)["config"]
+        except (json.JSONDecodeError, KeyError):
+            raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
+    a, b = (
+        _comparable(json.loads(json.dumps(old))),
+        _comparable(json.loads(json.dumps(config, default=_json_default))),
+    )
+    diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    if diff:
+        raise ValueError(
+            f"{out} holds a different sweep (differs in {', '.join(diff)}): resume it with "
+            "the same settings, or choose another output directory"
         )
-        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-        if diff:
-            raise ValueError(
-                f"{out} holds a different sweep (differs in {', '.join(diff)}): resume it with "
-                "the same settings, or choose another output directory"
-            )
     traces = _read_traces(out)
     by_run = {r["run"]: r for r in runs}
     rows: dict[int, dict] = {}
     for row in _read_csv(csv_path):
         spec = by_run.get(row["run"])
-        if spec is None or run_key(spec) != run_key(row):
+        i, p = config.get("process", [0, 1])
+        if spec is None or run_key(spec) != run_key(row) or row["run"] % p != i:
             raise ValueError(f"{csv_path}: run {row['run']} does not belong to this sweep's grid")
         if row["run"] in traces:  # a row without its traces is rerun
             rows[row["run"]] = row
@@ -300,8 +326,12 @@ def load_sweep(out):
     from ._sweep import COLUMNS, SweepResult
 
     out = os.fspath(out)
-    dirs = sorted(glob.glob(os.path.join(out, "process-*"))) or [out]
+    dirs = sorted(glob.glob(os.path.join(out, "process-*")))
+    if dirs and os.path.exists(os.path.join(out, "runs.csv")):
+        raise ValueError(f"{out} holds both a single-process sweep and process-* folders")
+    dirs = dirs or [out]
     rows: dict[int, dict] = {}
+    configs = []
     traces: dict[int, np.ndarray] = {}
     config = None
     t = None
@@ -315,6 +345,7 @@ def load_sweep(out):
                 config = json.load(f)["config"]
             except (json.JSONDecodeError, KeyError):
                 raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
+        configs.append(config)
         tr = _read_traces(d)
         for row in _read_csv(csv_path):
             if row["run"] in tr:
@@ -322,6 +353,13 @@ def load_sweep(out):
                 traces[row["run"]] = tr[row["run"]]
         n = int(math.floor(config["t_max"] / config["save_every"] + 1e-9))
         t = np.arange(n + 1) * config["save_every"]
+    n_proc = int(configs[0].get("process", [0, 1])[1])
+    if len(dirs) > 1 or n_proc > 1:
+        found = sorted(int(c.get("process", [0, 1])[0]) for c in configs)
+        if found != list(range(n_proc)):
+            raise ValueError(f"{out}: expected process-0 .. process-{n_proc - 1}, found {found}")
+        if any(_comparable(c) != _comparable(configs[0]) for c in configs):
+            raise ValueError(f"{out}: the process-* folders hold different sweeps")
     order = sorted(rows)
     table = {c: np.array([rows[i][c] for i in order]) for c in COLUMNS}
     tr = np.array([traces[i] for i in order]).reshape(len(order), len(t), 2)

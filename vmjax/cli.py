@@ -301,6 +301,27 @@ def _enable_compilation_cache():
         pass
 
 
+def _checks_without_callbacks():
+    """Make equinox's runtime checks return NaN instead of raising through a host callback.
+
+    diffrax checks its arguments (`(t1 - t0) * dt0 >= 0`, save times in `[t0, t1]`) with
+    `eqx.error_if`, which by default lowers to a host callback, and XLA executables with host
+    callbacks are never written to JAX's persistent compilation cache: every CLI run would
+    compile its solve again (~3-5 s). The CLI's arguments are valid by construction, and a NaN
+    is how a failure already shows in a run (its outcome says "failed"). Set process-wide, in the
+    CLI only (before anything is traced), unless the user set `EQX_ON_ERROR` themselves; library
+    users can set `EQX_ON_ERROR=nan` for the same effect.
+    """
+    if "EQX_ON_ERROR" in os.environ:
+        return
+    try:
+        import equinox._errors as errors  # private: skipped if equinox changes it
+    except ImportError:  # pragma: no cover
+        return
+    if getattr(errors, "EQX_ON_ERROR", None) == "raise":
+        errors.EQX_ON_ERROR = "nan"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="vmjax",
@@ -329,6 +350,8 @@ def main(argv=None) -> int:
     from .remodel import TopologyError
 
     try:
+        if args.command in ("simulate", "sweep") and argv is None:  # the program, not a test
+            _checks_without_callbacks()
         if args.command == "simulate":
             _enable_compilation_cache()
         return int(args.func(args) or 0)
