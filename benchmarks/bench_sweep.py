@@ -10,7 +10,9 @@ dt = 0.01 (its default for sweeps); numba with the same step and stopping rules 
 
 Each vmjax repetition is a fresh Python process, so its time includes tracing and compilation:
 `cold` with an empty persistent compilation cache, `warm` with the cache the cold run filled
-(what a user's second sweep costs). The process's `import vmjax` is timed apart. The numba sweep
+(what a user's second sweep costs; the child sets `EQX_ON_ERROR=nan` as `vmjax sweep` does, so
+that the compiled round has no host callback and can be cached). The process's `import vmjax`
+is timed apart. The numba sweep
 is timed after its JIT compilation (also reported), interleaved with the vmjax runs. Ratios are
 vmjax sweep time / numba sweep time of the same repetition.
 """
@@ -73,6 +75,7 @@ def _load_reference():
 def _vmjax_run(devices, cache_dir):
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
+    env["EQX_ON_ERROR"] = "nan"  # as `vmjax sweep` sets it: the compiled round is cacheable
     t = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, str(devices), cache_dir, P0, LAMBDA],

@@ -685,8 +685,22 @@ def _run_batched(named, todo, n_slots, devices, plan: _Plan, writer, done_rows, 
     wound_idx = np.zeros((n_slots, caps.w), dtype=np.int32)
     members: list[_Member | None] = [None] * n_slots
     templates: dict = {}
-    # Runs of one tissue and T1 setting together, so that batches can share a topology.
-    queue = sorted(todo, key=lambda r: (r["tissue_index"], not r["t1"], r["run"]), reverse=True)
+
+    # Runs of one tissue and T1 setting together, so that batches can share a topology; within
+    # a group the longest first (longest-processing-time scheduling: the last wave, when slots
+    # empty and idle, is short). The length is guessed from the distance to the mean-field
+    # closure threshold (Eq. 10, hexagonal rho), where runs are slowest; only the order of the
+    # work depends on it, never a result.
+    def expected_short(r):
+        rho = 1.0 / (8.0 * math.sqrt(3.0))
+        lam_clo = r["gamma"] * math.sqrt(r["wound_cells"]) * (rho**-0.5 - r["p0"])
+        return abs(r["lambda_w"] - lam_clo)
+
+    queue = sorted(
+        todo,
+        key=lambda r: (r["tissue_index"], not r["t1"], expected_short(r), r["run"]),
+        reverse=True,
+    )
     pending: list[int] = []
     last_flush = time.monotonic()
     n_finished = 0
