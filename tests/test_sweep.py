@@ -217,7 +217,8 @@ def test_resume_after_interruption(hex_tissue, tmp_path, monkeypatch):
     monkeypatch.setattr(vmjax._sweep, "_run_batched", no_rerun)
     again = vmjax.sweep(hex_tissue, GRID, T_MAX, out=out, resume=True)
     assert list(again.table["run"]) == list(range(6))
-    assert (out / "runs.csv").read_bytes() == before
+    # (resume rewrites runs.csv clean, sorted by run: the same rows)
+    assert sorted((out / "runs.csv").read_bytes().splitlines()) == sorted(before.splitlines())
 
 
 def test_resume_skips_a_torn_trace_part(hex_tissue, tmp_path):
