@@ -77,11 +77,23 @@ def test_closure_time_converges_with_tolerance(hex1):
     tolerance (or the Euler step) is refined tenfold."""
     p = vmjax.Params(1.429, 3.5, 0.5)
     t_default = vmjax.simulate(hex1, p, 10.0).closure_time
-    t_fine = vmjax.simulate(hex1, p, 10.0, rtol=1e-5, atol=1e-7).closure_time
+    t_fine = vmjax.simulate(hex1, p, 10.0, rtol=1e-6, atol=1e-8).closure_time
     assert abs(t_default - t_fine) / t_fine < 0.01
     assert 4.5 < t_default < 6.0
     e1 = vmjax.simulate(hex1, p, 10.0, solver="euler", dt=0.01).closure_time
     assert abs(e1 - t_fine) / t_fine < 0.01
+
+
+def test_default_tolerance_does_not_miss_a_closure(hex1):
+    """Regression: at the old default (rtol 1e-4, atol 1e-6) Bosh3 stalled just above the
+    closure level at p0 = 2.9, lambda_W = 1.4 ("partial"), where Euler at dt = 0.01 and tight
+    tolerances close at t = 4.07; on the Fig. 4a grid 3% of outcomes were wrong (docs/simulate.md).
+    """
+    p = vmjax.Params(1.429, 2.9, 1.4)
+    r = vmjax.simulate(hex1, p, 10.0)
+    e = vmjax.simulate(hex1, p, 10.0, solver="euler", dt=0.01)
+    assert r.outcome == e.outcome == "closed"
+    assert r.closure_time == pytest.approx(e.closure_time, rel=0.005)
 
 
 def test_fixed_vertices_do_not_move_and_area_is_conserved(voronoi_wound):

@@ -36,8 +36,8 @@ DEFAULTS = dict(
     l_new=None,
     solver="euler",
     dt=0.01,
-    rtol=1e-4,
-    atol=1e-6,
+    rtol=None,
+    atol=None,
     save_every=0.1,
     closure_ratio=1.0 / 64.0,
     open_ratio=2.0,
@@ -200,8 +200,8 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--l-new", type=float, help="new edge length after a T1 (0.0489)")
     p.add_argument("--solver", choices=("euler", "bosh3", "tsit5"), help="integrator (euler)")
     p.add_argument("--dt", type=float, help="Euler step, tau_mu (0.01)")
-    p.add_argument("--rtol", type=float, help="adaptive solvers: rtol (1e-4)")
-    p.add_argument("--atol", type=float, help="adaptive solvers: atol (1e-6)")
+    p.add_argument("--rtol", type=float, help="adaptive solvers: rtol (1e-5; float32 1e-4)")
+    p.add_argument("--atol", type=float, help="adaptive solvers: atol (1e-7; float32 1e-6)")
     p.add_argument("--save-every", type=float, help="trace spacing, tau_mu (0.1)")
     p.add_argument("--closure-ratio", type=float, help="closed below this x initial (1/64)")
     p.add_argument("--open-ratio", type=float, help="open above this x initial (2)")

@@ -29,7 +29,7 @@ L_NEW_REFERENCE = math.sqrt(3.0) * L_MIN_REFERENCE
 _RESULT_OK = (int(diffrax.RESULTS.successful._value), int(diffrax.RESULTS.event_occurred._value))
 
 
-def default_solver(rtol: float = 1e-4, atol: float = 1e-6):
+def default_solver(rtol: float = 1e-5, atol: float = 1e-7):
     """vmjax's default integrator: Bogacki-Shampine 3(2) with a PI step-size controller.
 
     The dynamics are mildly stiff only where an edge is short (the perimeter term's curvature
@@ -134,6 +134,16 @@ def _wound_index(wound, w_cap):
     return np.array(w + [w[0]] * (w_cap - len(w)), dtype=np.int32)
 
 
+def default_tolerances(dtype: str, rtol=None, atol=None) -> tuple[float, float]:
+    """`(rtol, atol)`: the given ones, else 1e-5, 1e-7 in float64 and 1e-4, 1e-6 in float32
+    (whose resolution, 1.2e-7, the float64 defaults would be below)."""
+    f32 = dtype == "float32"
+    return (
+        (1e-4 if f32 else 1e-5) if rtol is None else float(rtol),
+        (1e-6 if f32 else 1e-7) if atol is None else float(atol),
+    )
+
+
 def _make_solver(solver, rtol, atol, dt):
     if solver is None or solver == "bosh3":
         return default_solver(rtol, atol)
@@ -172,8 +182,8 @@ def simulate(
     l_min: float = L_MIN_REFERENCE,
     l_new: float = L_NEW_REFERENCE,
     solver: Any = None,
-    rtol: float = 1e-4,
-    atol: float = 1e-6,
+    rtol: float | None = None,
+    atol: float | None = None,
     dt: float = 0.01,
     save_every: float = 0.1,
     save_ts=None,
@@ -215,7 +225,8 @@ def simulate(
     - `solver`: `None`/`"bosh3"` (default, adaptive Bogacki-Shampine 3(2) with PI control),
       `"tsit5"`, `"euler"` (explicit Euler with the fixed step `dt`), a diffrax solver, or a
       `(solver, stepsize_controller)` pair.
-    - `rtol`, `atol`: tolerances of the adaptive step-size control (default 1e-4, 1e-6).
+    - `rtol`, `atol`: tolerances of the adaptive step-size control (default 1e-5, 1e-7 in
+      float64, 1e-4, 1e-6 in float32; looser ones miss closures, see `docs/simulate.md`).
     - `dt`: fixed step of `"euler"` (and the first step of adaptive solvers is chosen by diffrax).
     - `save_every`: spacing of the recorded time series (default 0.1 tau_mu); ignored if
       `save_ts` (an increasing array of times in [0, t_max]) is given.
@@ -258,6 +269,7 @@ def simulate(
     # float32 runs trace and run with x64 off, so that diffrax's internals (times, event root
     # finding) are float32 too rather than silently promoting the state back to float64.
     precision = jax.enable_x64(False) if dtype == "float32" else contextlib.nullcontext()
+    rtol, atol = default_tolerances(dtype, rtol, atol)
     solver_obj, controller = _make_solver(solver, rtol, atol, dt)
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
     if fixed_step:

@@ -39,6 +39,7 @@ from ._simulate import (
     _remodel,
     _wound_index,
     after_segment,
+    default_tolerances,
     final_outcome,
 )
 from ._sweep_io import SweepWriter, read_existing
@@ -351,8 +352,8 @@ def sweep(
     l_new: float = L_NEW_REFERENCE,
     solver: Any = "euler",
     dt: float = 0.01,
-    rtol: float = 1e-4,
-    atol: float = 1e-6,
+    rtol: float | None = None,
+    atol: float | None = None,
     save_every: float = 0.1,
     closure_ratio: float = 1.0 / 64.0,
     open_ratio: float = 2.0,
@@ -389,6 +390,7 @@ def sweep(
     - `solver`: `"euler"` (default here: explicit Euler with the fixed step `dt` = 0.01, the
       paper's scheme; members never wait for each other's step sizes), `"bosh3"`, `"tsit5"`, a
       diffrax solver or a `(solver, controller)` pair (adaptive members keep their own steps).
+    - `dt`, `rtol`, `atol`: Euler's step; adaptive solvers' tolerances (as for `simulate`).
     - `save_every`: spacing of the trace grid (tau_mu).
     - `slots`: runs integrated at once (default 32 per device, at most the number of runs);
       rounded up to a multiple of the number of devices.
@@ -430,6 +432,7 @@ def sweep(
         raise ValueError(f"dtype must be 'float64' or 'float32', got {dtype!r}")
     save_every = _check_positive("save_every", save_every)
     steps_per_round = int(_check_positive("steps_per_round", steps_per_round))
+    rtol, atol = default_tolerances(dtype, rtol, atol)
     solver_obj, controller = _make_solver(solver, rtol, atol, dt)
     import diffrax
 

@@ -137,8 +137,12 @@ def _add_simulate(sub):
         default=None,
         help="integrator (bosh3: adaptive, default; euler: fixed step --dt)",
     )
-    p.add_argument("--rtol", type=_finite_float("--rtol"), default=1e-4, help="(1e-4)")
-    p.add_argument("--atol", type=_finite_float("--atol"), default=1e-6, help="(1e-6)")
+    p.add_argument(
+        "--rtol", type=_finite_float("--rtol"), default=None, help="(1e-5; float32 1e-4)"
+    )
+    p.add_argument(
+        "--atol", type=_finite_float("--atol"), default=None, help="(1e-7; float32 1e-6)"
+    )
     p.add_argument(
         "--dt",
         type=_finite_float("--dt"),
