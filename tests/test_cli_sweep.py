@@ -142,3 +142,39 @@ def test_bad_toml(tmp_path, capsys):
     bad.write_text("t_max = 'long'\n")
     assert main(["sweep", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "t_max must be a number" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_round_is_written_to_the_compilation_cache(tmp_path):
+    """The program `vmjax sweep` compiles has no host callback, so JAX's persistent cache keeps
+    it and a second run skips the compilation (docs/sweep.md)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, VMJAX_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop("EQX_ON_ERROR", None)
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from vmjax.cli import main; sys.exit(main())",
+        "sweep",
+        "--rows",
+        "9",
+        "--cols",
+        "9",
+        "--p0",
+        "3.5",
+        "--lambda-w",
+        "0.5",
+        "--t-max",
+        "2",
+        "--no-figures",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    cached = os.listdir(tmp_path / "cache")
+    assert any(name.startswith("jit_batch") for name in cached), cached
