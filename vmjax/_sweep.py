@@ -735,15 +735,9 @@ def _run_batched(named, todo, n_slots, devices, plan: _Plan, writer, done_rows, 
         area_f, perim_f = mem.net.wound_measures(mem.x)
         failed = outcome == "failed"
         s = mem.spec
+        spec_cols = ("run", "gamma", "p0", "lambda_w", "tissue", "seed", "wound_cells", "t1")
         row = dict(
-            run=s["run"],
-            gamma=s["gamma"],
-            p0=s["p0"],
-            lambda_w=s["lambda_w"],
-            tissue=s["tissue"],
-            seed=s["seed"],
-            wound_cells=s["wound_cells"],
-            t1=s["t1"],
+            {k: s[k] for k in spec_cols},
             outcome=outcome,
             closure_time=np.nan if closure_time is None else float(closure_time),
             perimeter_0=mem.perim0,
