@@ -177,7 +177,11 @@ def add_sweep_parser(sub) -> None:
         ),
         argument_default=S,
     )
-    p.add_argument("--preset", choices=sorted(PRESETS), help="one of the paper's setups")
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="one of the paper's setups (README): its values replace the defaults below",
+    )
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file")
     p.add_argument("--network", help="'hex', 'voronoi' or a network file (default hex)")
     p.add_argument("--rows", type=int, help="hex rows (15)")
@@ -196,8 +200,8 @@ def add_sweep_parser(sub) -> None:
     t1 = p.add_mutually_exclusive_group()
     t1.add_argument("--t1", dest="t1", action="store_const", const=True, help="T1s on (default)")
     t1.add_argument("--no-t1", dest="t1", action="store_const", const=False, help="T1s off")
-    p.add_argument("--l-min", type=float, help="T1 threshold length (0.0282)")
-    p.add_argument("--l-new", type=float, help="new edge length after a T1 (0.0489)")
+    p.add_argument("--l-min", type=float, help="T1 threshold length, sqrt(A0) (0.0282)")
+    p.add_argument("--l-new", type=float, help="new edge length after a T1, sqrt(A0) (0.0489)")
     p.add_argument("--solver", choices=("euler", "bosh3", "tsit5"), help="integrator (euler)")
     p.add_argument("--dt", type=float, help="Euler step, tau_mu (0.01)")
     p.add_argument("--rtol", type=float, help="adaptive solvers: rtol (1e-5; float32 1e-4)")
@@ -208,7 +212,7 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--measure", choices=("area", "perimeter"), help="wound measure (area)")
     p.add_argument("--slots", type=int, help="runs integrated at once (32 per device)")
     p.add_argument("--steps-per-round", type=int, help="solver steps per batched call (64)")
-    p.add_argument("--devices", type=int, help="CPU devices (cores) to use (all)")
+    p.add_argument("--devices", type=int, help="devices to use: CPU cores, or GPUs (all)")
     p.add_argument("--dtype", choices=("float64", "float32"), help="precision (float64)")
     p.add_argument("--out", help="output folder (runs/sweep)")
     p.add_argument("--resume", action="store_const", const=True, help="continue a sweep in --out")
@@ -396,6 +400,22 @@ def _cmd_sweep(args) -> int:
         resume=bool(s["resume"]),
         progress=bool(s["progress"]),
         dtype=s["dtype"],
+        provenance={
+            k: s[k]
+            for k in (
+                "preset",
+                "network",
+                "rows",
+                "cols",
+                "n_cells",
+                "n_networks",
+                "seed",
+                "lloyd",
+                "preferred_area",
+                "wound_cells",
+                "relax_time",
+            )
+        },
         **kwargs,
     )
     figures, skipped = {}, {}

@@ -368,6 +368,7 @@ def sweep(
     flush_every: float = 2.0,
     dtype: Literal["float64", "float32"] = "float64",
     process: tuple[int, int] | None = None,
+    provenance: dict | None = None,
     _stop_after: int | None = None,
 ) -> SweepResult:
     """Simulate every combination of a parameter grid with every tissue, batched.
@@ -408,6 +409,8 @@ def sweep(
     - `process`: `(index, count)` to take only this process's share of the runs (every
       `count`-th run from `index`); default `(jax.process_index(), jax.process_count())`, so
       that after `jax.distributed.initialize` each host runs its share into `out/process-<i>`.
+    - `provenance`: a JSON-able dict saying how the tissues were made (generator, seeds,
+      relaxation...); recorded in `sweep.json` and compared on resume (`vmjax sweep` fills it).
 
     **Returns:** a `SweepResult`.
 
@@ -505,6 +508,7 @@ def sweep(
         measure=measure,
         dtype=dtype,
         process=[p_index, p_count],
+        provenance=provenance,
     )
 
     done_rows: dict[int, dict] = {}
