@@ -130,6 +130,20 @@ def test_process_shares_and_layout(hex_tissue, tmp_path):
         vmjax.load_sweep(out)
 
 
+def test_float32_sweep(hex_tissue):
+    """float32 members give float64's outcomes (regression: an opening event recognised only to
+    float64 precision made a float32 member stall until the step limit)."""
+    grid = dict(p0=[3.5, 3.7], lambda_w=[0.1, 0.6])
+    a = vmjax.sweep(hex_tissue, grid, T_MAX, dtype="float32")
+    b = vmjax.sweep(hex_tissue, grid, T_MAX)
+    assert list(a.table["outcome"]) == list(b.table["outcome"])
+    assert list(a.table["status"]) == ["ok"] * 4
+    np.testing.assert_allclose(
+        a.table["closure_time"], b.table["closure_time"], rtol=1e-3, equal_nan=True
+    )
+    np.testing.assert_allclose(a.table["t_final"], b.table["t_final"], rtol=1e-3)
+
+
 def test_table_columns_and_values(hex_tissue, tmp_path):
     res = vmjax.sweep(hex_tissue, GRID, T_MAX, out=tmp_path / "s")
     for c in (

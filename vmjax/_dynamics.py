@@ -104,8 +104,9 @@ def segment_impl(
     args = (topo, params, wound_idx)
     k = 0 if cfg.measure == "area" else 1
     ftype = jnp.result_type(float)
-    # Relative tolerance with which the host recognises the condition that stopped a segment.
-    hit_tol = 1e-6
+    # Relative tolerance with which the condition that stopped a segment is recognised (the
+    # bisection leaves a margin of ~1e-10 in float64, ~1e-5 in float32).
+    hit_tol = 1e-6 if y0.dtype == jnp.float64 else 1e-3
 
     def margins(y, args):
         """Signed margins of the stop conditions (relative units); the event is their min."""

@@ -249,6 +249,7 @@ class _Member:
     last_ratio: float = 1.0  # last wound measure / initial
     done: bool = False
     reload: bool = False
+    stalled: int = 0  # consecutive rounds that ended where they began
     topo_id: tuple = ()  # ("tissue", index, t1) until the run's first T1, then ("own", run)
 
 
@@ -872,7 +873,7 @@ def _advance(mem, i, res, t_grid, t_max, l_min, l_new, k_measure, max_steps, np_
     keep &= np.all(np.isfinite(obs), axis=1)
     mem.trace[keep] = obs[keep]
     mem.first = mem.first and not t_end > mem.t
-    mem.t = t_end
+    t_start, mem.t = mem.t, t_end
     obs_end = np.asarray(res["obs_end"][i], dtype=np.float64)
     mem.last_ratio = obs_end[k_measure] / mem.m0
     if result not in _RESULT_CONTINUE or not np.all(np.isfinite(yv)):
@@ -892,7 +893,14 @@ def _advance(mem, i, res, t_grid, t_max, l_min, l_new, k_measure, max_steps, np_
         mem.reload = True
         if mem.st.outcome is None:
             mem.last_ratio = mem.net.wound_measures(mem.x)[k_measure] / mem.m0
+    # A round that ends on an event at its start time without a recognised condition would
+    # repeat forever: count such rounds and give up after a few.
+    mem.stalled = mem.stalled + 1 if (t_end <= t_start and not ops and not mask.any()) else 0
     if mem.st.outcome is not None or t_end >= t_max * (1 - 1e-12):
+        mem.done = True
+    elif mem.stalled >= 3:
+        mem.st.status = f"no progress at t = {t_end:.6g}: an event fired but no condition was met"
+        mem.st.outcome = "failed"
         mem.done = True
     elif mem.n_steps > max_steps:  # per run (simulate's limit is per segment)
         mem.st.status = f"step limit: more than max_steps = {max_steps} solver steps"
