@@ -24,6 +24,15 @@ from ._topology import Topology
 __all__ = ["batched_forces", "flat_forces", "shared_forces", "min_edge_length2"]
 
 
+def _disjoint(y, edges):
+    """Positions `(B, 2, V)` and edges `(B, E, 2)` of a batch as one disjoint network:
+    `(2, B V)` and `(B E, 2)`, vertex `v` of member `b` becoming `b V + v`."""
+    n_b, _, n_v = y.shape
+    xy = jnp.moveaxis(y, 1, 0).reshape(2, n_b * n_v)
+    offset = (jnp.arange(n_b, dtype=edges.dtype) * n_v)[:, None, None]
+    return xy, (edges + offset).reshape(-1, 2)
+
+
 def flat_forces(y, topo: Topology, params: Params):
     """Forces `-dF/dr` of a batch: `y` `(B, 2, V)`, every leaf of `topo` and `params` batched.
 
@@ -32,10 +41,7 @@ def flat_forces(y, topo: Topology, params: Params):
     """
     n_b, _, n_v = y.shape
     n_f = topo.n_faces
-    xy = jnp.moveaxis(y, 1, 0).reshape(2, n_b * n_v)
-    edges = (topo.edges + (jnp.arange(n_b, dtype=topo.edges.dtype) * n_v)[:, None, None]).reshape(
-        -1, 2
-    )
+    xy, edges = _disjoint(y, topo.edges)
     off_f = (jnp.arange(n_b, dtype=topo.left.dtype) * n_f)[:, None]
     left = (topo.left + off_f).reshape(-1)
     right = (topo.right + off_f).reshape(-1)
@@ -126,15 +132,14 @@ def _min_edge2_cv(y, edges, ok):
 @_min_edge2_cv.def_vmap
 def _min_edge2_vmap(axis_size, in_batched, y, edges, ok):
     y = _bcast(axis_size, y, in_batched[0])
-    n_b, _, n_v = y.shape
+    n_b = y.shape[0]
     if not (in_batched[1] or in_batched[2]):  # shared topology: batch on the last axis
         xyb = jnp.transpose(y, (1, 2, 0))
         d = xyb[:, edges[:, 1]] - xyb[:, edges[:, 0]]
         l2 = jnp.where(ok[:, None], d[0] * d[0] + d[1] * d[1], jnp.inf)
         return jnp.min(l2, axis=0), True
     edges, ok = _bcast(axis_size, (edges, ok), tuple(in_batched[1:]))
-    xy = jnp.moveaxis(y, 1, 0).reshape(2, n_b * n_v)
-    flat = (edges + (jnp.arange(n_b, dtype=edges.dtype) * n_v)[:, None, None]).reshape(-1, 2)
+    xy, flat = _disjoint(y, edges)
     d = xy[:, flat[:, 1]] - xy[:, flat[:, 0]]
     l2 = jnp.where(ok.reshape(-1), d[0] * d[0] + d[1] * d[1], jnp.inf)
     return jnp.min(l2.reshape(n_b, -1), axis=-1), True

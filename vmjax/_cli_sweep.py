@@ -280,7 +280,7 @@ def settings_from_args(args) -> dict:
     return s
 
 
-def _positive(s, name, allow_zero=False, integer=False):
+def _positive(s, name, allow_zero=False):
     v = s[name]
     if v is None:
         return

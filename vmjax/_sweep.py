@@ -22,6 +22,7 @@ import time
 from collections.abc import Sequence
 from typing import Any, Literal
 
+import diffrax
 import equinox as eqx
 import jax
 import numpy as np
@@ -30,6 +31,7 @@ from . import _dynamics
 from ._dynamics import SegmentConfig
 from ._params import Params
 from ._simulate import (
+    _RESULT_OK,
     L_MIN_REFERENCE,
     L_NEW_REFERENCE,
     OutcomeState,
@@ -136,6 +138,10 @@ class SweepResult(eqx.Module):
 
 def _py(v):
     return v.item() if isinstance(v, np.generic) else v
+
+
+# A round ends with success, an event, or its step budget (the run goes on next round).
+_RESULT_CONTINUE = (*_RESULT_OK, int(diffrax.RESULTS.max_steps_reached._value))
 
 
 # ------------------------------------------------------------------------------ the grid
@@ -438,8 +444,6 @@ def sweep(
     steps_per_round = int(_check_positive("steps_per_round", steps_per_round))
     rtol, atol = default_tolerances(dtype, rtol, atol)
     solver_obj, controller = _make_solver(solver, rtol, atol, dt)
-    import diffrax
-
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
     if isinstance(solver_obj, diffrax.AbstractImplicitSolver):
         raise ValueError(
@@ -845,20 +849,8 @@ def _grow(wound_idx, w_cap):
     return out
 
 
-_RESULT_CONTINUE = None
-
-
 def _advance(mem, i, res, t_grid, t_max, l_min, l_new, k_measure, max_steps, np_dtype):
     """Take one slot's round output: record the trace, act on its event, decide if done."""
-    import diffrax
-
-    global _RESULT_CONTINUE
-    if _RESULT_CONTINUE is None:
-        _RESULT_CONTINUE = (
-            int(diffrax.RESULTS.successful._value),
-            int(diffrax.RESULTS.event_occurred._value),
-            int(diffrax.RESULTS.max_steps_reached._value),
-        )
     mem.done, mem.reload = False, False
     t_end = float(res["t_end"][i])
     n_v = len(mem.x)

@@ -70,6 +70,7 @@ def _versions() -> dict:
     import diffrax
     import equinox
     import jax
+    import jaxlib
     import optimistix
 
     from ._version import __version__
@@ -77,7 +78,7 @@ def _versions() -> dict:
     return dict(
         vmjax=__version__,
         jax=jax.__version__,
-        jaxlib=getattr(jax, "__version_info__", None) and jax.__version__,
+        jaxlib=jaxlib.__version__,
         diffrax=diffrax.__version__,
         equinox=equinox.__version__,
         optimistix=optimistix.__version__,

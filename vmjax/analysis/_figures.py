@@ -641,28 +641,14 @@ def plot_threshold_fit(
                 zorder=4,
                 label="mean of the bracketed networks\nonly (others bounds; not fitted)",
             )
-        above = main & (kind == "above")
-        below = main & (kind == "below")
-        if np.any(above):
-            ax.plot(
-                p0[above],
-                th["lambda_lo"][above],
-                "^",
-                color="#b2182b",
-                ms=5,
-                zorder=4,
-                label=r"bound: above (none closes)",
-            )
-        if np.any(below):
-            ax.plot(
-                p0[below],
-                th["lambda_hi"][below],
-                "v",
-                color="#2166ac",
-                ms=5,
-                zorder=4,
-                label=r"bound: below (all close)",
-            )
+        bounds = (
+            ("above", "lambda_lo", "^", "#b2182b", "bound: above (none closes)"),
+            ("below", "lambda_hi", "v", "#2166ac", "bound: below (all close)"),
+        )
+        for which, column, marker, color, label in bounds:
+            sel = main & (kind == which)
+            if np.any(sel):
+                ax.plot(p0[sel], th[column][sel], marker, color=color, ms=5, zorder=4, label=label)
         span = np.ptp(p0) if p0.size > 1 else 0.1
         grid = np.linspace(p0.min() - 0.03 * span, p0.max() + 0.03 * span, 200)
         if fit is not None:
