@@ -1,14 +1,14 @@
 """Hand-written numba explicit Euler of the vertex model: speed baseline and physics cross-check.
 
 This is deliberately independent of ``vmjax``: it shares only the network format
-(``Tissue.to_dict()``) and the energy (MODEL.md section 1, Eq. 3 with per-cell A0),
+(``Tissue.to_dict()``) and the energy (`docs/model.md` section 1, Eq. 3 with per-cell A0),
 
     F = sum_c [1/2 (A_c/A0_c - 1)^2 + gamma/2 (P_c/sqrt(A0_c) - p0)^2] + lambda_w P_W / sqrt(<A0>),
 
 with hand-derived forces (vmjax itself only ever uses ``jax.grad``), fixed-step explicit Euler for
 ``dr/dt = -dF/dr`` with the ``fixed`` vertices held in place, no T1 transitions, and the outcome
-rule of MODEL.md section 4 (closed below ``closure_ratio`` times the initial wound area, open above
-``open_ratio`` times it, otherwise partial/open by the final area at ``t_max``).
+rule of `docs/model.md` section 4 (closed below ``closure_ratio`` times the initial wound area,
+open above ``open_ratio`` times it, otherwise partial/open by the final area at ``t_max``).
 
 Usage as a benchmark: ``python benchmarks/_numba_reference.py network.json`` (a network dict
 serialised with lists) prints compile time and microseconds per Euler step.
@@ -384,8 +384,8 @@ def euler_run(
     Each step the wound's shoelace area a is compared with its initial value a_0: the run stops as
     *closed* once a < closure_ratio a_0 (closure time interpolated linearly between the two steps
     that bracket the crossing), as *open* once a > open_ratio a_0; otherwise it runs n_steps and is
-    *open* if it ended with a > a_0, else *partial* (MODEL.md section 4). A NaN area stops the run
-    as *diverged*; a network without a wound runs all steps with outcome `OUTCOME_NO_WOUND`.
+    *open* if it ended with a > a_0, else *partial* (`docs/model.md` section 4). A NaN area stops
+    the run as *diverged*; a network without a wound runs all steps with outcome `OUTCOME_NO_WOUND`.
 
     **Returns:** `(x, steps, outcome, closure_time, trace)`: final positions (V x 2), steps taken,
     outcome code (0 partial, 1 closed, 2 open, 3 diverged, -1 no wound), closure time (NaN unless

@@ -1,7 +1,8 @@
 """Time of the paper's Fig. 4a sweep (496 runs) with `vmjax.sweep`, compilation included, against
 a hand-written single-core numba explicit-Euler sweep of the same grid, in the same run.
 
-    python benchmarks/bench_sweep.py [--repeat 2] [--devices 2] [--out benchmarks/results/sweep.json]
+    python benchmarks/bench_sweep.py [--repeat 2] [--devices 2]
+        [--out benchmarks/results/sweep.json]
 
 Case (issue 4): 225-cell hexagonal tissue, N_W = 1, gamma = 1.429, p0 = 2.90..3.80 step 0.03,
 lambda_W = 0..1.5 step 0.1 (31 x 16 = 496 runs), t_max = 10; vmjax with T1s on, explicit Euler
@@ -48,7 +49,7 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 import numpy as np
 import vmjax
-from vmjax._cli_sweep import parse_values
+from vmjax.cli._sweep import parse_values
 t_import = time.perf_counter() - t0
 tissue = vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 1)
 grid = dict(gamma=[1.429], p0=parse_values("p0", sys.argv[3]),
@@ -79,7 +80,10 @@ def _vmjax_run(devices, cache_dir):
     t = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, str(devices), cache_dir, P0, LAMBDA],
-        capture_output=True, text=True, env=env, check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
     )
     wall = time.perf_counter() - t
     if out.returncode != 0:
@@ -97,7 +101,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     import vmjax
-    from vmjax._cli_sweep import parse_values
+    from vmjax.cli._sweep import parse_values
 
     ref = _load_reference()
     tissue = vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 1)
@@ -141,8 +145,9 @@ def main(argv=None):
     vm = reps[-1]["warm"]
     order = np.lexsort((np.asarray(vm["lambda_w"]), np.asarray(vm["p0"])))
     vm_out = [vm["outcome"][i] for i in order]
-    vm_ct = np.array([np.nan if vm["closure_time"][i] is None else vm["closure_time"][i]
-                      for i in order])
+    vm_ct = np.array(
+        [np.nan if vm["closure_time"][i] is None else vm["closure_time"][i] for i in order]
+    )
     nb_ct = np.asarray(nb[1], dtype=float)
     both = np.isfinite(vm_ct) & np.isfinite(nb_ct)
     agree = float(np.mean([a == b for a, b in zip(vm_out, nb_out)]))
@@ -172,12 +177,17 @@ def main(argv=None):
         vmjax_n_t1=vm["n_t1"],
         vmjax_member_steps=vm["n_steps"],
         repetitions=[
-            dict(numba_s=r["numba_s"], cold_sweep_s=r["cold"]["t_sweep"],
-                 warm_sweep_s=r["warm"]["t_sweep"], import_s=r["cold"]["t_import"])
+            dict(
+                numba_s=r["numba_s"],
+                cold_sweep_s=r["cold"]["t_sweep"],
+                warm_sweep_s=r["warm"]["t_sweep"],
+                import_s=r["cold"]["t_import"],
+            )
             for r in reps
         ],
-        machine=dict(python=platform.python_version(), platform=platform.platform(),
-                     cpus=os.cpu_count()),
+        machine=dict(
+            python=platform.python_version(), platform=platform.platform(), cpus=os.cpu_count()
+        ),
         date=time.strftime("%Y-%m-%d %H:%M"),
     )
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

@@ -1,41 +1,124 @@
 """vmjax: a differentiable 2D vertex model of epithelial wound healing, in JAX.
 
-Public API (everything else is private):
+Public API (everything else is private), by stage:
 
-- networks: `hexagonal_tissue`, `voronoi_tissue`, `make_wound`, `Tissue`, `load_tissue`;
-- physics: `Params`, `energy`, `forces`;
-- dynamics: `simulate` -> `SimResult`, `relax`, `replay` -> `ReplayResult` (differentiable);
-- sweeps: `sweep` -> `SweepResult` (batched runs over a parameter grid and networks),
-  `NamedTissue`, `load_sweep`; `analysis`: thresholds, fits and the paper's Figs. 4-6;
-- `theory`: the mean-field theory of the paper.
+- networks (`vmjax.mesh`): `hexagonal_tissue`, `voronoi_tissue`, `make_wound`, `Tissue`,
+  `load_tissue`, `plot_tissue`, `MalformedNetworkError`;
+- topology (`vmjax.topology`): `Topology`, `tissue_topology`;
+- physics (`vmjax.physics`): `Params`, `energy`, `forces`;
+- dynamics (`vmjax.dynamics`): `simulate` -> `SimResult`, `relax`, `RunOptions`, `REFERENCE`,
+  `replay` -> `ReplayResult` (differentiable);
+- sweeps (`vmjax.sweeps`): `sweep` -> `SweepResult`, `NamedTissue`, `load_sweep`;
+- `vmjax.analysis`: thresholds, fits and the paper's Figs. 4-6; `vmjax.theory`: the mean-field
+  theory of the paper;
+- failures: `RESULTS` (the vocabulary of a run's `status`), `SimulationError`.
+
+The names are loaded on first use (PEP 562), so that `import vmjax` costs only JAX's import and
+the command line can configure equinox before it loads. Computations are in float64: importing
+vmjax enables JAX's x64 mode (a physics code; `simulate(..., dtype="float32")` stays available
+per run).
 """
 
-from . import _config as _config  # noqa: F401  (enables float64)
-from . import analysis as analysis
-from ._energy import energy as energy
-from ._energy import forces as forces
-from ._params import Params as Params
-from ._replay import ReplayResult as ReplayResult
-from ._replay import replay as replay
-from ._simulate import REFERENCE as REFERENCE
-from ._simulate import SimResult as SimResult
-from ._simulate import relax as relax
-from ._simulate import simulate as simulate
-from ._sweep import NamedTissue as NamedTissue
-from ._sweep import SweepResult as SweepResult
-from ._sweep import sweep as sweep
-from ._sweep_io import load_sweep as load_sweep
-from ._topology import Topology as Topology
-from ._topology import tissue_topology as tissue_topology
-from ._version import __version__ as __version__
-from .mesh import MalformedNetworkError as MalformedNetworkError
-from .mesh import Tissue as Tissue
-from .mesh import hexagonal_tissue as hexagonal_tissue
-from .mesh import load_tissue as load_tissue
-from .mesh import make_wound as make_wound
-from .mesh import voronoi_tissue as voronoi_tissue
+import importlib
+from typing import TYPE_CHECKING
 
-try:  # the theory module is optional at import time only while it is being built
+import jax as _jax
+
+from ._version import __version__ as __version__
+
+# Without this JAX silently truncates to float32 (README, "Units and precision").
+_jax.config.update("jax_enable_x64", True)
+
+# Public name -> the stage package that defines it.
+_EXPORTS = {
+    "hexagonal_tissue": "mesh",
+    "voronoi_tissue": "mesh",
+    "make_wound": "mesh",
+    "Tissue": "mesh",
+    "load_tissue": "mesh",
+    "plot_tissue": "mesh",
+    "MalformedNetworkError": "mesh",
+    "Topology": "topology",
+    "tissue_topology": "topology",
+    "Params": "physics",
+    "energy": "physics",
+    "forces": "physics",
+    "simulate": "dynamics",
+    "SimResult": "dynamics",
+    "relax": "dynamics",
+    "RunOptions": "dynamics",
+    "REFERENCE": "dynamics",
+    "replay": "dynamics",
+    "ReplayResult": "dynamics",
+    "sweep": "sweeps",
+    "SweepResult": "sweeps",
+    "NamedTissue": "sweeps",
+    "load_sweep": "sweeps",
+    "RESULTS": "_results",
+    "SimulationError": "_results",
+}
+_SUBPACKAGES = (
+    "analysis",
+    "cli",
+    "dynamics",
+    "inference",
+    "mesh",
+    "physics",
+    "sweeps",
+    "theory",
+    "topology",
+)
+
+__all__ = sorted([*_EXPORTS, *_SUBPACKAGES, "__version__"])
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    elif name in _SUBPACKAGES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module 'vmjax' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__
+
+
+if TYPE_CHECKING:  # what the names are, for type checkers and IDEs
+    from . import analysis as analysis
+    from . import cli as cli
+    from . import dynamics as dynamics
+    from . import inference as inference
+    from . import mesh as mesh
+    from . import physics as physics
+    from . import sweeps as sweeps
     from . import theory as theory
-except ImportError:  # pragma: no cover
-    pass
+    from . import topology as topology
+    from ._results import RESULTS as RESULTS
+    from ._results import SimulationError as SimulationError
+    from .dynamics import REFERENCE as REFERENCE
+    from .dynamics import ReplayResult as ReplayResult
+    from .dynamics import RunOptions as RunOptions
+    from .dynamics import SimResult as SimResult
+    from .dynamics import relax as relax
+    from .dynamics import replay as replay
+    from .dynamics import simulate as simulate
+    from .mesh import MalformedNetworkError as MalformedNetworkError
+    from .mesh import Tissue as Tissue
+    from .mesh import hexagonal_tissue as hexagonal_tissue
+    from .mesh import load_tissue as load_tissue
+    from .mesh import make_wound as make_wound
+    from .mesh import plot_tissue as plot_tissue
+    from .mesh import voronoi_tissue as voronoi_tissue
+    from .physics import Params as Params
+    from .physics import energy as energy
+    from .physics import forces as forces
+    from .sweeps import NamedTissue as NamedTissue
+    from .sweeps import SweepResult as SweepResult
+    from .sweeps import load_sweep as load_sweep
+    from .sweeps import sweep as sweep
+    from .topology import Topology as Topology
+    from .topology import tissue_topology as tissue_topology

@@ -9,25 +9,29 @@ in numpy and matplotlib; see `docs/analysis.md`.
 - `fit_threshold_line` fits $\\lambda_\\mathrm{clo} = A (B - p_0)$ -> `ThresholdFit`;
 - `fit_closure_times` fits $t = C (\\lambda_W - \\lambda_\\mathrm{clo})^{-D}$ -> `ClosureTimeFit`;
 - `theory_threshold`: the mean-field Eq. 10, for comparison;
-- `plot_regime_diagram` (Fig. 4), `plot_perimeter_traces` (Fig. 5), `plot_threshold_fit` and
-  `plot_closure_times` (Fig. 6), and `sweep_figures` writing all four -> `SweepFigures`;
+- `regime_points` aggregates outcomes per grid point, `plot_regime_diagram` draws them
+  (Fig. 4), `plot_perimeter_traces` (Fig. 5), `plot_threshold_fit` and `plot_closure_times`
+  (Fig. 6), and `sweep_figures` writing all four -> `SweepFigures`;
+- `plot_perimeter`: the wound perimeter and area of one run (a `SimResult`);
 - `select` picks rows (one group) of a table.
 """
 
-from ._figures import OUTCOME_STYLES as OUTCOME_STYLES
-from ._figures import SweepFigures as SweepFigures
-from ._figures import plot_closure_times as plot_closure_times
-from ._figures import plot_perimeter_traces as plot_perimeter_traces
-from ._figures import plot_regime_diagram as plot_regime_diagram
-from ._figures import plot_threshold_fit as plot_threshold_fit
-from ._figures import sweep_figures as sweep_figures
+from ._common import OUTCOME_STYLES as OUTCOME_STYLES
+from ._fit_figures import plot_closure_times as plot_closure_times
+from ._fit_figures import plot_threshold_fit as plot_threshold_fit
 from ._fits import ClosureTimeFit as ClosureTimeFit
 from ._fits import ThresholdFit as ThresholdFit
 from ._fits import fit_closure_times as fit_closure_times
 from ._fits import fit_threshold_line as fit_threshold_line
+from ._regime_figure import plot_regime_diagram as plot_regime_diagram
+from ._regime_figure import regime_points as regime_points
+from ._run_figure import plot_perimeter as plot_perimeter
+from ._sweep_figures import SweepFigures as SweepFigures
+from ._sweep_figures import sweep_figures as sweep_figures
 from ._thresholds import GROUP_BY as GROUP_BY
 from ._thresholds import OUTCOMES as OUTCOMES
 from ._thresholds import closure_thresholds as closure_thresholds
 from ._thresholds import select as select
 from ._thresholds import theory_threshold as theory_threshold
 from ._thresholds import threshold_points as threshold_points
+from ._traces_figure import plot_perimeter_traces as plot_perimeter_traces

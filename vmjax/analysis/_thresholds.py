@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-#: The outcomes a sweep table may hold (MODEL.md section 4), and "failed" for a run that errored.
+#: The outcomes a sweep table may hold (`docs/model.md` section 4), and "failed" for a run that
+#: errored.
 OUTCOMES: tuple[str, ...] = ("closed", "partial", "open", "failed")
 
 #: The default grouping of runs: one threshold curve per (gamma, N_W, T1 on/off).
@@ -18,7 +19,7 @@ GROUP_BY: tuple[str, ...] = ("gamma", "wound_cells", "t1")
 
 # p0 and lambda_W grids come from arange/linspace arithmetic; values that agree to 10 decimals
 # are the same grid point (a sweep never resolves p0 or lambda_W finer than that).
-_DECIMALS = 10
+DECIMALS = 10
 
 
 # ----------------------------------------------------------------------------------------------
@@ -96,7 +97,7 @@ def key_value(x: Any) -> Any:
     """A hashable, rounding-tolerant key for a column value (floats rounded, numpy unboxed)."""
     x = x.item() if isinstance(x, np.generic) else x
     if isinstance(x, float):
-        return round(x, _DECIMALS) + 0.0  # + 0.0 folds -0.0 into 0.0
+        return round(x, DECIMALS) + 0.0  # + 0.0 folds -0.0 into 0.0
     return x
 
 
@@ -151,7 +152,7 @@ def _bracket(lam: np.ndarray, closed: np.ndarray) -> tuple[float, float, str, in
     """
     if lam.size == 0:
         return np.nan, np.nan, "none", 0
-    values, inverse = np.unique(np.round(lam, _DECIMALS), return_inverse=True)
+    values, inverse = np.unique(np.round(lam, DECIMALS), return_inverse=True)
     closes = np.ones(values.size, dtype=bool)
     np.logical_and.at(closes, inverse, closed)
     # Representative (unrounded) lambda_W of each grid value.
@@ -169,7 +170,7 @@ def _bracket(lam: np.ndarray, closed: np.ndarray) -> tuple[float, float, str, in
     if kind == "below":
         n_nonmono = 0
     else:
-        n_nonmono = int(np.sum(closed & (np.round(lam, _DECIMALS) <= np.round(lo, _DECIMALS))))
+        n_nonmono = int(np.sum(closed & (np.round(lam, DECIMALS) <= np.round(lo, DECIMALS))))
     return float(lo), float(hi), kind, n_nonmono
 
 
@@ -249,7 +250,7 @@ def closure_thresholds(
     failed = failed_mask(tab)
     tissue = np.asarray(tab["tissue"]).astype(str)
     fam = np.array([family(t) for t in tissue])
-    p0_key = np.round(p0, _DECIMALS)
+    p0_key = np.round(p0, DECIMALS)
 
     curves: dict[tuple, list[int]] = {}
     for i in range(n_rows(tab)):
@@ -324,13 +325,13 @@ def _with_family_means(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     while k < len(rows):
         # Rows are sorted so that one (group, family, p0) is contiguous.
         j = k
-        key = (rows[k]["group"], rows[k]["family"], round(rows[k]["p0"], _DECIMALS))
+        key = (rows[k]["group"], rows[k]["family"], round(rows[k]["p0"], DECIMALS))
         while (
             j < len(rows)
             and (
                 rows[j]["group"],
                 rows[j]["family"],
-                round(rows[j]["p0"], _DECIMALS),
+                round(rows[j]["p0"], DECIMALS),
             )
             == key
         ):

@@ -7,7 +7,7 @@ from typing import Literal
 
 import numpy as np
 
-from ._tissue import MalformedNetworkError, Tissue, _polygon_area
+from ._tissue import MalformedNetworkError, Tissue, polygon_area
 
 __all__ = ["hexagonal_tissue", "voronoi_tissue", "make_wound"]
 
@@ -97,7 +97,7 @@ def _voronoi_cells(seeds: np.ndarray, L: float) -> list[np.ndarray]:
         if -1 in region or len(region) < 3:
             raise RuntimeError("unbounded Voronoi region for an interior seed")
         xy = np.clip(vor.vertices[region], 0.0, L)
-        if _polygon_area(xy) < 0:
+        if polygon_area(xy) < 0:
             xy = xy[::-1]
         polys.append(xy)
     return polys

@@ -21,7 +21,7 @@ class MalformedNetworkError(ValueError):
     """A network violates one of the invariants checked by `Tissue.validate`."""
 
 
-def _polygon_area(xy: np.ndarray) -> float:
+def polygon_area(xy: np.ndarray) -> float:
     x, y = xy[:, 0], xy[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
@@ -139,7 +139,7 @@ class Tissue(eqx.Module):
             fixed = boundary_vertices(cells_t, wound_t, len(vertices))
         fixed = np.asarray(fixed, dtype=bool)
         if A0 is None:
-            areas = [_polygon_area(vertices[list(c)]) for c in cells_t]
+            areas = [polygon_area(vertices[list(c)]) for c in cells_t]
             A0 = np.full(len(cells_t), float(np.mean(areas)) if areas else 1.0)
         A0 = np.asarray(A0, dtype=np.float64).reshape(-1)
         if A0.size == 1 and len(cells_t) != 1:
@@ -160,7 +160,7 @@ class Tissue(eqx.Module):
         return len(self.wound) > 0
 
     def cell_areas(self) -> np.ndarray:
-        return np.array([_polygon_area(self.vertices[list(c)]) for c in self.cells])
+        return np.array([polygon_area(self.vertices[list(c)]) for c in self.cells])
 
     def cell_perimeters(self) -> np.ndarray:
         return np.array([_polygon_perimeter(self.vertices[list(c)]) for c in self.cells])
@@ -169,7 +169,7 @@ class Tissue(eqx.Module):
         return np.array([len(c) for c in self.cells])
 
     def wound_area(self) -> float:
-        return _polygon_area(self.vertices[list(self.wound)]) if self.has_wound else 0.0
+        return polygon_area(self.vertices[list(self.wound)]) if self.has_wound else 0.0
 
     def wound_perimeter(self) -> float:
         """Wound perimeter in units of sqrt(mean A0)."""
@@ -319,7 +319,7 @@ class Tissue(eqx.Module):
             if len(set(f)) != len(f):
                 raise MalformedNetworkError(f"{name} visits a vertex twice: {list(f)}")
             xy = self.vertices[list(f)]
-            area = _polygon_area(xy) if geometry else 1.0
+            area = polygon_area(xy) if geometry else 1.0
             if not area > 0:
                 raise MalformedNetworkError(
                     f"{name} is clockwise or degenerate (signed area {area:.3g}); "

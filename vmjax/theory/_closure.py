@@ -9,8 +9,8 @@ import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float
 
 from . import _validate as v
-from ._meanfield import _free_energy_derivative
-from ._thresholds import _lambda_bif_and_inflection, _lambda_clo
+from ._meanfield import free_energy_derivative_core
+from ._thresholds import lambda_bif_and_inflection_core, lambda_clo_core
 from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
 
 
@@ -21,14 +21,14 @@ def _closure_margin(p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
     it, so on [0, p_W(0)] its minimum is at min(p_m, p_W(0)), or at 0 when there is no p_m.
     """
     p_init = jnp.sqrt(n_wound / rho_w)
-    _, u_m = _lambda_bif_and_inflection(p0, gamma, n_cells, n_wound, rho, rho_w)
+    _, u_m = lambda_bif_and_inflection_core(p0, gamma, n_cells, n_wound, rho, rho_w)
     p_low = jnp.where(jnp.isnan(u_m), 0.0, jnp.sqrt(jnp.where(jnp.isnan(u_m), 1.0, u_m) / rho_w))
     p_min = jnp.minimum(p_low, p_init)
-    return _free_energy_derivative(p_min, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
+    return free_energy_derivative_core(p_min, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
 
 
 def _fprime(p_w, theta):
-    return _free_energy_derivative(p_w, *theta)
+    return free_energy_derivative_core(p_w, *theta)
 
 
 def _vector_field(t, p_w, theta):
@@ -186,7 +186,7 @@ def closure_time(
 def _closure_time_closed_form(p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
     del n_cells
     p_init = jnp.sqrt(n_wound / rho_w)
-    lam_clo = _lambda_clo(p0, gamma, n_wound, rho, rho_w)
+    lam_clo = lambda_clo_core(p0, gamma, n_wound, rho, rho_w)
     closes = (lambda_w > 0) & (lambda_w > lam_clo)
     lam = jnp.where(closes, lambda_w, jnp.abs(lam_clo) + 1.0)
     # tau = (p_W(0)/lambda_W) log1p(x)/x with x = -lambda_clo/lambda_W > -1; the ratio is
@@ -256,7 +256,7 @@ def dimensional_time(tau: ArrayLike, *, phi_w: ArrayLike = 1.0) -> Float[Array, 
     r"""A mean-field time in units of $\tau_\mu$: $t = \tau\,\tau_p = \tau\,\phi_W$, Eq. 13.
 
     The wound's friction time $\tau_p = \phi_W \tau_\mu$ carries a shape factor $\phi_W$ that
-    the paper does not give (MODEL.md section 5); it is a parameter, 1 by default. All vmjax
+    the paper does not give (`docs/model.md` section 5); it is a parameter, 1 by default. All vmjax
     times are in units of $\tau_\mu$.
 
     **Arguments:**

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._util import safe_norm
 from . import _validate as v
 from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
 
@@ -32,7 +33,7 @@ def _g(u, p0, gamma, n_cells, n_wound, rho):
     return -2.0 * (n_wound - u) / d - (gamma / rho) * (1.0 - c / jnp.sqrt(n_cells - u))
 
 
-def _dg_du(u, p0, gamma, n_cells, n_wound, rho):
+def dg_du(u, p0, gamma, n_cells, n_wound, rho):
     d = n_cells - n_wound
     c = p0 * jnp.sqrt(rho) * jnp.sqrt(d)
     return 2.0 / d + 0.5 * (gamma / rho) * c * (n_cells - u) ** -1.5
@@ -46,7 +47,7 @@ def _free_energy(p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
     return area + perimeter + lambda_w * p_w
 
 
-def _free_energy_derivative(p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
+def free_energy_derivative_core(p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
     u = rho_w * p_w**2
     return rho_w * p_w * _g(u, p0, gamma, n_cells, n_wound, rho) + lambda_w
 
@@ -55,11 +56,11 @@ def _free_energy_second_derivative(p_w, p0, lambda_w, gamma, n_cells, n_wound, r
     del lambda_w
     u = rho_w * p_w**2
     args = (p0, gamma, n_cells, n_wound, rho)
-    return rho_w * (_g(u, *args) + 2.0 * u * _dg_du(u, *args))
+    return rho_w * (_g(u, *args) + 2.0 * u * dg_du(u, *args))
 
 
 _free_energy_v = jax.jit(jnp.vectorize(_free_energy))
-_free_energy_derivative_v = jax.jit(jnp.vectorize(_free_energy_derivative))
+_free_energy_derivative_v = jax.jit(jnp.vectorize(free_energy_derivative_core))
 _free_energy_second_derivative_v = jax.jit(jnp.vectorize(_free_energy_second_derivative))
 
 
@@ -82,7 +83,7 @@ def regular_polygon_rho(n: ArrayLike) -> Float[Array, "..."]:
     $$\rho_n = \frac{1}{4 n \tan(\pi / n)}$$
 
     so that $\rho^{-1/2}$ is the perimeter of the unit-area $n$-gon: 3.7224 for the hexagon,
-    3.8119 for the pentagon (MODEL.md section 6: the paper's text writes $p^2/a$, a typo).
+    3.8119 for the pentagon (`docs/model.md` section 6: the paper's text writes $p^2/a$, a typo).
 
     **Arguments:**
 
@@ -159,19 +160,12 @@ def _polygon_edges(cells: Sequence[Sequence[int]], n_vertices: int):
     )
 
 
-def _safe_norm(d):
-    # Double-where so that a zero-length edge has a finite (zero) gradient.
-    sq = jnp.sum(d**2, axis=-1)
-    positive = sq > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
-
-
 @functools.partial(jax.jit, static_argnames="n_cells")
 def _areas_perimeters(x, starts, ends, owner, n_cells):
     xi, xj = x[starts], x[ends]
     cross = xi[:, 0] * xj[:, 1] - xj[:, 0] * xi[:, 1]
     area = 0.5 * jax.ops.segment_sum(cross, owner, num_segments=n_cells)
-    perimeter = jax.ops.segment_sum(_safe_norm(xj - xi), owner, num_segments=n_cells)
+    perimeter = jax.ops.segment_sum(safe_norm(xj - xi), owner, num_segments=n_cells)
     return area, perimeter
 
 
@@ -179,7 +173,7 @@ def _check_vertices(vertices) -> jax.Array:
     x = v.as_float("vertices", vertices)
     if x.ndim != 2 or x.shape[-1] != 2:
         raise ValueError(f"`vertices` must have shape (V, 2), got shape {tuple(x.shape)}")
-    (x,) = v.require((x,), ("vertices",), jnp.isfinite, "`vertices` must be finite")
+    (x,) = v.require((x,), ("vertices",), v.isfinite, "`vertices` must be finite")
     return x
 
 
@@ -200,9 +194,9 @@ def tissue_rho(vertices: Any, cells: Sequence[Sequence[int]] | None = None) -> F
     $$\rho = \frac{1}{N} \sum_c \frac{a_c}{p_c^2}$$
 
     with $a_c$ the shoelace area and $p_c$ the perimeter of cell $c$. This is the $\rho$ that
-    MODEL.md section 2 uses for irregular networks (their $p_{0,\mathrm{crit}} = \rho^{-1/2}$,
-    3.768 on average in the paper). The ratio is scale-free, so the vertices need not be in
-    units of $\sqrt{A_0}$.
+    `docs/model.md` section 2 uses for irregular networks (their
+    $p_{0,\mathrm{crit}} = \rho^{-1/2}$, 3.768 on average in the paper). The ratio is
+    scale-free, so the vertices need not be in units of $\sqrt{A_0}$.
 
     **Arguments:**
 
@@ -237,7 +231,7 @@ def tissue_rho(vertices: Any, cells: Sequence[Sequence[int]] | None = None) -> F
 def polygon_rho(polygon: Float[ArrayLike, "n 2"]) -> Float[Array, ""]:
     r"""The isoperimetric ratio $a/p^2$ of one polygon, e.g. a wound's.
 
-    For a simulated wound this is $\rho_W$: its polygon's own ratio at $t = 0$ (MODEL.md
+    For a simulated wound this is $\rho_W$: its polygon's own ratio at $t = 0$ (`docs/model.md`
     section 5), which sets $p_W(0) = \sqrt{N_W / \rho_W}$.
 
     **Arguments:**
@@ -430,7 +424,7 @@ def free_energy_second_derivative(
 
 
 # ----------------------------------------------------------------------------------------------
-# The two parametrisations of the wound tension (MODEL.md section 6).
+# The two parametrisations of the wound tension (`docs/model.md` section 6).
 # ----------------------------------------------------------------------------------------------
 
 
@@ -441,8 +435,8 @@ def lambda_w_from_purse_string(
 
     The wound edge carries the cells' adhesive tension $\gamma p_0$ on top of the purse string
     $\lambda_{ps}$; this is the reading under which the paper's Eq. 20 holds and a
-    non-negative purse string means $\lambda_W \geq \gamma p_0$ (MODEL.md section 6). Every other
-    function of `vmjax.theory` takes $\lambda_W$.
+    non-negative purse string means $\lambda_W \geq \gamma p_0$ (`docs/model.md` section 6).
+    Every other function of `vmjax.theory` takes $\lambda_W$.
 
     **Arguments:**
 
@@ -469,7 +463,7 @@ def purse_string_from_lambda_w(
 ) -> Float[Array, "..."]:
     r"""The purse-string part $\lambda_{ps} = \lambda_W - \gamma p_0$ of the wound tension.
 
-    The inverse of [`vmjax.theory.lambda_w_from_purse_string`][] (MODEL.md section 6).
+    The inverse of [`vmjax.theory.lambda_w_from_purse_string`][] (`docs/model.md` section 6).
 
     **Arguments:**
 

@@ -11,13 +11,14 @@ from typing import TYPE_CHECKING, Any
 import jax.numpy as jnp
 import numpy as np
 
+from .._plotting import new_axes
 from . import _validate as v
 from ._meanfield import free_energy, initial_wound_perimeter, p0_crit
 from ._regimes import REGIME_NAMES, regime
 from ._thresholds import (
-    _lambda_bif_printed_eq11_v,
     lambda_bif,
     lambda_bif_leading_order,
+    lambda_bif_printed_eq11_v,
     lambda_clo,
     p0_bif,
     p0_bif_first_order,
@@ -96,20 +97,12 @@ def regime_diagram_data(
         lambda_clo=np.asarray(lambda_clo(p0, **params)),
         lambda_bif=np.asarray(lambda_bif(p0, **params)),
         lambda_bif_leading_order=np.asarray(lambda_bif_leading_order(p0, **params)),
-        lambda_bif_printed_eq11=np.asarray(_lambda_bif_printed_eq11_v(p0, g, nc, nw, r, rw)),
+        lambda_bif_printed_eq11=np.asarray(lambda_bif_printed_eq11_v(p0, g, nc, nw, r, rw)),
         p0_crit=float(p0_crit(rho)),
         p0_bif=float(p0_bif(**params)),
         p0_bif_first_order=float(p0_bif_first_order(**params)),
         p0_star=float(p0_star(**params)),
     )
-
-
-def _new_axes(ax: "Axes | None", figsize=(5.0, 4.0)) -> "Axes":
-    if ax is not None:
-        return ax
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=figsize, layout="constrained").add_subplot()
 
 
 def _draw_diagram(ax: "Axes", data: dict[str, Any], *, legend: bool, printed_eq11: bool) -> None:
@@ -209,7 +202,7 @@ def plot_regime_diagram(
         top = float(lambda_clo(p0_range[0], **params))
         lambda_range = (0.0, 1.5 * top if top > 0 else 1.0)
     data = regime_diagram_data(p0_range, lambda_range, resolution=resolution, **params)
-    ax = _new_axes(ax)
+    ax = new_axes(ax, figsize=(5.0, 4.0))
     _draw_diagram(ax, data, legend=legend, printed_eq11=printed_eq11)
     ax.set_title(rf"$N_W = {n_wound:g}$, $N_C = {n_cells:g}$, $\gamma = {gamma:g}$")
     if inset is None:
@@ -328,7 +321,7 @@ def plot_energy(
     p0_values = [float(p) for p in p0_values]
     if not p0_values:
         raise ValueError("`p0_values` must list at least one p0")
-    ax = _new_axes(ax)
+    ax = new_axes(ax, figsize=(5.0, 4.0))
     p_init = float(initial_wound_perimeter(**params))
     x = np.linspace(*x_range, resolution)
     p0 = jnp.asarray(p0_values)[:, None]

@@ -1,4 +1,4 @@
-"""The healing regimes I, II, IIIa, IIIb of the mean-field theory (Sec. 2B, MODEL.md section 5)."""
+"""The healing regimes I, II, IIIa, IIIb of the mean field (Sec. 2B; `docs/model.md` section 5)."""
 
 import jax
 import jax.numpy as jnp
@@ -6,8 +6,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Int
 
 from . import _validate as v
-from ._meanfield import _free_energy_derivative
-from ._thresholds import _lambda_bif_and_inflection
+from ._meanfield import free_energy_derivative_core
+from ._thresholds import lambda_bif_and_inflection_core
 from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
 
 #: The regime names, indexed by the integer codes [`vmjax.theory.regime`][] returns.
@@ -17,12 +17,12 @@ REGIME_I, REGIME_II, REGIME_IIIA, REGIME_IIIB = 0, 1, 2, 3
 
 def _regime(p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
     p_init = jnp.sqrt(n_wound / rho_w)
-    slope = _free_energy_derivative(p_init, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
+    slope = free_energy_derivative_core(p_init, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
     # The stationary points of F: for p0 < p0_bif, dF/dp_W - lambda_W falls from 0 to
     # -lambda_bif at the inflection p_m and then rises without bound, so F has two minima (one
     # at p_W < 0, one at p_W > p_m) and a maximum between them iff |lambda_W| < lambda_bif;
     # otherwise a single minimum.
-    lam_bif, u_m = _lambda_bif_and_inflection(p0, gamma, n_cells, n_wound, rho, rho_w)
+    lam_bif, u_m = lambda_bif_and_inflection_core(p0, gamma, n_cells, n_wound, rho, rho_w)
     two_minima = jnp.abs(lambda_w) < jnp.where(jnp.isnan(lam_bif), -jnp.inf, lam_bif)
     # u_m < N_W iff p_m < p_W(0): the start lies beyond the positive minimum, not before the
     # maximum (NaN compares False, but then two_minima is False too).

@@ -8,11 +8,12 @@ u_m of F (d2F/dp_W^2 = 0), is -lambda_bif.
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float
 
 from . import _validate as v
-from ._meanfield import _dg_du
+from ._meanfield import dg_du
 from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
 
 # ----------------------------------------------------------------------------------------------
@@ -35,8 +36,9 @@ def _p0_star(gamma, n_cells, n_wound, rho):
     return rho**-0.5 * (1.0 - n_wound * (1.0 + 4.0 * rho / gamma) / n_cells)
 
 
-def _lambda_clo(p0, gamma, n_wound, rho, rho_w):
-    return gamma * jnp.sqrt(n_wound) * jnp.sqrt(rho_w / rho) * (rho**-0.5 - p0)
+def lambda_clo_core(p0, gamma, n_wound, rho, rho_w):
+    # Plain arithmetic, so that it evaluates in numpy as well as in JAX (see `lambda_clo`).
+    return gamma * n_wound**0.5 * (rho_w / rho) ** 0.5 * (rho**-0.5 - p0)
 
 
 def _inflection_residual(u, args):
@@ -70,7 +72,7 @@ def _inflection_area(p0, gamma, n_cells, n_wound, rho):
     return sol.value
 
 
-def _lambda_bif_and_inflection(p0, gamma, n_cells, n_wound, rho, rho_w):
+def lambda_bif_and_inflection_core(p0, gamma, n_cells, n_wound, rho, rho_w):
     """(lambda_bif, u_m); NaN for both where p0 >= p0_bif (no bifurcation)."""
     has = p0 < _p0_bif(gamma, n_cells, n_wound, rho)
     # A safe stand-in keeps the untaken branch (and so the gradients) free of NaN.
@@ -78,12 +80,12 @@ def _lambda_bif_and_inflection(p0, gamma, n_cells, n_wound, rho, rho_w):
     u_m = _inflection_area(p0_safe, gamma, n_cells, n_wound, rho)
     # -h(p_m) = -sqrt(rho_w u_m) G(u_m); with G(u_m) = -2 u_m G'(u_m) this is manifestly
     # positive and free of the cancellation in G near p0_bif.
-    lam = 2.0 * jnp.sqrt(rho_w) * u_m**1.5 * _dg_du(u_m, p0_safe, gamma, n_cells, n_wound, rho)
+    lam = 2.0 * jnp.sqrt(rho_w) * u_m**1.5 * dg_du(u_m, p0_safe, gamma, n_cells, n_wound, rho)
     return jnp.where(has, lam, jnp.nan), jnp.where(has, u_m, jnp.nan)
 
 
 def _lambda_bif(p0, gamma, n_cells, n_wound, rho, rho_w):
-    return _lambda_bif_and_inflection(p0, gamma, n_cells, n_wound, rho, rho_w)[0]
+    return lambda_bif_and_inflection_core(p0, gamma, n_cells, n_wound, rho, rho_w)[0]
 
 
 def _lambda_bif_leading_order(p0, gamma, n_cells, n_wound, rho, rho_w):
@@ -122,11 +124,11 @@ def _model_vectorized(core):
 _p0_bif_v = _model_vectorized(_p0_bif)
 _p0_bif_first_order_v = _model_vectorized(_p0_bif_first_order)
 _p0_star_v = _model_vectorized(_p0_star)
-_lambda_clo_v = jax.jit(jnp.vectorize(_lambda_clo))
+_lambda_clo_v = jax.jit(jnp.vectorize(lambda_clo_core))
 _lambda_bif_v = jax.jit(jnp.vectorize(_lambda_bif))
 _lambda_bif_leading_order_v = jax.jit(jnp.vectorize(_lambda_bif_leading_order))
-_lambda_bif_printed_eq11_v = jax.jit(jnp.vectorize(_lambda_bif_printed_eq11))
-_inflection_area_v = jax.jit(jnp.vectorize(_inflection_area))
+lambda_bif_printed_eq11_v = jax.jit(jnp.vectorize(_lambda_bif_printed_eq11))
+inflection_area_v = jax.jit(jnp.vectorize(_inflection_area))
 
 
 _COMMON_ARGS = r"""
@@ -295,7 +297,10 @@ def lambda_clo(
     """
     gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
     p0 = v.check_p0(p0)
-    return _lambda_clo_v(p0, gamma, n_wound, rho, rho_w)
+    args = (p0, gamma, n_wound, rho, rho_w)
+    if not v.is_traced(args):  # concrete: numpy broadcasting, no compilation on a first call
+        return jnp.asarray(lambda_clo_core(*(np.asarray(a) for a in args)))
+    return _lambda_clo_v(*args)
 
 
 @_doc

@@ -56,7 +56,8 @@ def require(
     """
     if is_traced(values):
         return eqx.error_if(values, jnp.logical_not(jnp.all(ok(*values))), message)
-    if not bool(np.all(np.asarray(ok(*values)))):
+    # Concrete values are checked in numpy: a first call then costs no XLA compilation.
+    if not bool(np.all(ok(*(np.asarray(x) for x in values)))):
         raise ValueError(f"{message} (got {_show(values, names)})")
     return values
 
@@ -71,8 +72,13 @@ def as_float(name: str, x: Any) -> jax.Array:
         raise ValueError(f"`{name}` must be a number or an array of numbers, got {x!r}") from e
 
 
+def isfinite(x):
+    """`isfinite` of numpy (concrete values) or of JAX (arrays and tracers)."""
+    return np.isfinite(x) if isinstance(x, np.ndarray) else jnp.isfinite(x)
+
+
 def check_finite(name: str, x: jax.Array) -> jax.Array:
-    (x,) = require((x,), (name,), jnp.isfinite, f"`{name}` must be finite (not NaN or inf)")
+    (x,) = require((x,), (name,), isfinite, f"`{name}` must be finite (not NaN or inf)")
     return x
 
 

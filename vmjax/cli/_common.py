@@ -1,0 +1,108 @@
+"""What the commands share: argument types, output-folder checks, the compilation cache, devices.
+
+Nothing here imports JAX or equinox at module level: `vmjax.cli.main` must be able to set
+`EQX_ON_ERROR` before they load (see `main`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+
+__all__ = [
+    "EXIT_FAILED",
+    "EXIT_USAGE",
+    "Parser",
+    "check_writable",
+    "enable_compilation_cache",
+    "finite_float",
+    "positive_int",
+    "set_cpu_devices",
+]
+
+#: Exit status of a run that failed (or of an internal error).
+EXIT_FAILED = 1
+#: Exit status of a usage error: bad flags, values or input files.
+EXIT_USAGE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line naming the problem (no usage dump)."""
+
+    def error(self, message):  # noqa: D102
+        sys.stderr.write(f"vmjax: error: {message} (see '{self.prog} --help')\n")
+        sys.exit(EXIT_USAGE)
+
+
+def finite_float(name):
+    """An argparse type: a finite number, or an error naming the flag `name`."""
+
+    def conv(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {s!r}")
+        return v
+
+    return conv
+
+
+def positive_int(name):
+    """An argparse type: an integer >= 1, or an error naming the flag `name`."""
+
+    def conv(s):
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+        return v
+
+    return conv
+
+
+def check_writable(path):
+    """Raise a `ValueError` naming `--out` unless `path` is (or can become) a writable folder."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"--out {path!r} exists and is not a folder")
+    parent = os.path.dirname(os.path.abspath(path)) or "."
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"--out {path!r}: cannot write in {parent!r}")
+
+
+def enable_compilation_cache():
+    """Persistent XLA cache, so a second CLI run skips most of the compilation.
+
+    In `$VMJAX_CACHE_DIR`, else `$XDG_CACHE_HOME/vmjax/jax` (`~/.cache/vmjax/jax`).
+    """
+    import jax
+
+    cache = os.environ.get("VMJAX_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "vmjax", "jax"
+    )
+    try:
+        os.makedirs(cache, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    except OSError:  # a read-only home: run without the cache
+        pass
+
+
+def set_cpu_devices(n):
+    """Split the CPU into `n` JAX devices (before JAX starts), so the batch uses every core."""
+    import jax
+
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    try:
+        jax.config.update("jax_num_cpu_devices", int(n))
+    except (RuntimeError, AttributeError, ValueError):  # backend already started, old JAX
+        pass

@@ -1,0 +1,37 @@
+"""Dynamics: one run of the overdamped vertex model, and its differentiable replay.
+
+- `simulate` -> `SimResult`: jitted diffrax segments on padded arrays, T1s and the wound's
+  collapse on the host between them, the outcome rules (`OutcomeState`, `after_segment`,
+  `final_outcome`); `relax` before wounding;
+- `RunOptions`: the validated options shared by `simulate` and `vmjax.sweep`, with the solver
+  defaults (`default_solver`, `default_tolerances`, `make_solver`) and the reference protocol
+  (`REFERENCE`, `L_MIN_REFERENCE`, `L_NEW_REFERENCE`);
+- the jitted pieces: `vector_field`, `observables`, `SegmentConfig`, `segment_impl`;
+- `replay` -> `ReplayResult`: a recorded run re-integrated as one pure JAX function, for
+  gradients.
+
+A run never knows a sweep: `vmjax.sweep` batches these pieces.
+"""
+
+from ._options import L_MIN_REFERENCE as L_MIN_REFERENCE
+from ._options import L_NEW_REFERENCE as L_NEW_REFERENCE
+from ._options import REFERENCE as REFERENCE
+from ._options import RunOptions as RunOptions
+from ._options import check_positive as check_positive
+from ._options import default_solver as default_solver
+from ._options import default_tolerances as default_tolerances
+from ._options import make_solver as make_solver
+from ._outcome import OUTCOMES as OUTCOMES
+from ._outcome import OutcomeState as OutcomeState
+from ._outcome import after_segment as after_segment
+from ._outcome import final_outcome as final_outcome
+from ._replay import ReplayResult as ReplayResult
+from ._replay import replay as replay
+from ._result import ScheduleEntry as ScheduleEntry
+from ._result import SimResult as SimResult
+from ._segment import SegmentConfig as SegmentConfig
+from ._segment import observables as observables
+from ._segment import segment_impl as segment_impl
+from ._segment import vector_field as vector_field
+from ._simulate import relax as relax
+from ._simulate import simulate as simulate

@@ -1,0 +1,396 @@
+"""`simulate`: the host loop of jitted diffrax segments with T1s and wound collapse between them."""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Any, Literal
+
+import jax
+import numpy as np
+
+from .._results import RESULTS, SimulationError
+from .._util import progress_bar
+from ..mesh import Tissue
+from ..physics import Params, check_per_cell, energy
+from ..topology import Network, Topology, TopologyError, remodel
+from ._options import L_MIN_REFERENCE, L_NEW_REFERENCE, RunOptions
+from ._outcome import OutcomeState, after_segment, final_outcome
+from ._result import ScheduleEntry, SimResult
+from ._segment import SegmentConfig, segment
+
+__all__ = ["simulate", "relax"]
+
+
+def simulate(
+    tissue: Tissue,
+    params: Params,
+    t_max: float = 10.0,
+    *,
+    t1: bool = True,
+    l_min: float = L_MIN_REFERENCE,
+    l_new: float = L_NEW_REFERENCE,
+    solver: Any = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    dt: float = 0.01,
+    save_every: float = 0.1,
+    save_ts=None,
+    snapshot_times=(),
+    closure_ratio: float = 1.0 / 64.0,
+    open_ratio: float = 2.0,
+    measure: Literal["area", "perimeter"] = "area",
+    stop_on_outcome: bool = True,
+    max_steps: int = 200_000,
+    max_segments: int = 10_000,
+    dtype: Literal["float64", "float32"] = "float64",
+    progress: bool = False,
+) -> SimResult:
+    """Simulate the overdamped vertex model `dr/dt = -dF/dr` (Eq. 4) from `tissue` to `t_max`.
+
+    The vertex positions are integrated by diffrax in jitted segments on fixed-capacity padded
+    arrays. A segment stops when an edge that may undergo a T1 becomes shorter than `l_min`, when
+    the wound closes or opens, or at `t_max`; the host then performs the T1 (the edge is replaced
+    by a perpendicular one of length `l_new` centred at its midpoint) or, when the wound is a
+    triangle with an edge below `l_min`, collapses it into one vertex (T2-like), and integration
+    resumes with a fresh solver state (the vector field is discontinuous across a T1). Topology
+    changes alter values in arrays of fixed shape and never recompile.
+
+    Outcome (`docs/model.md` sections 3-4): *closed* when the wound measure (area by default)
+    falls below `closure_ratio` times its initial value or the wound collapses; *open* when it
+    rises above `open_ratio` times its initial value, or ends above its initial value at
+    `t_max`; *partial* otherwise; *none* for a tissue without a wound. The closure time is the
+    root of `measure(t) - closure_ratio * measure(0)` located by bisection (optimistix) on the
+    solver's dense interpolant, not a segment or save-grid time.
+
+    **Arguments:**
+
+    - `tissue`: the network (`vmjax.make_wound(...)` for a wounded one).
+    - `params`: `vmjax.Params(gamma, p0, lambda_w)`; per-cell arrays allowed.
+    - `t_max`: final time, in units of tau_mu (> 0).
+    - `t1`: perform T1 transitions (and the final collapse of the wound); default True.
+    - `l_min`: T1 threshold length (units of sqrt(A0)); default 0.05 / sqrt(pi) = 0.0282, the
+      reference protocol's 0.05 r0 with r0 = sqrt(A0 / pi).
+    - `l_new`: length of the new edge after a T1; default sqrt(3) l_min = 0.0489.
+    - `solver`: `None`/`"bosh3"` (default, adaptive Bogacki-Shampine 3(2) with PI control),
+      `"tsit5"`, `"euler"` (explicit Euler with the fixed step `dt`), a diffrax solver, or a
+      `(solver, stepsize_controller)` pair.
+    - `rtol`, `atol`: tolerances of the adaptive step-size control (default 1e-5, 1e-7 in
+      float64, 1e-4, 1e-6 in float32; looser ones miss closures, see `docs/simulate.md`).
+    - `dt`: fixed step of `"euler"` (and the first step of adaptive solvers is chosen by diffrax).
+    - `save_every`: spacing of the recorded time series (default 0.1 tau_mu); ignored if
+      `save_ts` (an increasing array of times in [0, t_max]) is given.
+    - `snapshot_times`: times at which to keep a full `Tissue` snapshot (positions and topology).
+    - `closure_ratio`, `open_ratio`: outcome thresholds relative to the initial measure (1/64, 2).
+    - `measure`: `"area"` (default) or `"perimeter"` of the wound for the outcome rules.
+    - `stop_on_outcome`: stop the run once closed or opened (default True, as in the paper).
+    - `max_steps`: step limit per segment; a run that hits it is recorded as failed.
+    - `max_segments`: limit on the number of segments (topology changes) in one run.
+    - `dtype`: `"float64"` (default) or `"float32"` (faster on GPUs, less accurate).
+    - `progress`: show a progress bar over simulated time.
+
+    **Returns:** a `SimResult`.
+
+    **Raises:** `ValueError` for invalid arguments (non-positive t_max, bad ratios, per-cell
+    arrays of the wrong length, ...). Solver failures do not raise: they give
+    `outcome == "failed"` with a `status` saying what happened.
+    """
+    if not isinstance(tissue, Tissue):
+        raise ValueError(f"tissue must be a vmjax.Tissue, got {type(tissue).__name__}")
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a vmjax.Params, got {type(params).__name__}")
+    opts = RunOptions.create(
+        t_max,
+        t1=t1,
+        l_min=l_min,
+        l_new=l_new,
+        solver=solver,
+        rtol=rtol,
+        atol=atol,
+        dt=dt,
+        save_every=save_every,
+        closure_ratio=closure_ratio,
+        open_ratio=open_ratio,
+        measure=measure,
+        max_steps=max_steps,
+        dtype=dtype,
+    )
+    check_per_cell(params, tissue.n_cells)
+    grid = opts.save_grid(10_000_000) if save_ts is None else _check_save_ts(save_ts, opts.t_max)
+    snap = np.asarray(sorted(snapshot_times), dtype=np.float64).reshape(-1)
+    if snap.size and (snap[0] < 0 or snap[-1] > opts.t_max):
+        raise ValueError("snapshot_times must lie in [0, t_max]")
+    run = _Run(tissue, params, opts, grid, snap, bool(stop_on_outcome), int(max_segments))
+    run.initial_remodel()
+    bar = progress_bar(progress, total=opts.t_max, unit="tau", desc="simulate", leave=False)
+    try:
+        while not run.done:
+            t_start = run.t
+            out = run.integrate()
+            run.record(out)
+            run.act(out)
+            bar.update(max(0.0, run.t - t_start))
+    finally:
+        bar.close()
+    return run.finish()
+
+
+def _check_save_ts(save_ts, t_max) -> np.ndarray:
+    grid = np.asarray(save_ts, dtype=np.float64).reshape(-1)
+    if grid.size == 0 or np.any(np.diff(grid) <= 0) or grid[0] < 0 or grid[-1] > t_max:
+        raise ValueError("save_ts must be a non-empty increasing array of times in [0, t_max]")
+    return grid
+
+
+class _Run:
+    """The host state of one `simulate` run, advanced segment by segment."""
+
+    def __init__(self, tissue, params, opts: RunOptions, grid, snap, stop_on_outcome, max_seg):
+        self.tissue, self.params, self.opts = tissue, params, opts
+        self.grid, self.snap = grid, snap
+        self.stop_on_outcome, self.max_segments = stop_on_outcome, max_seg
+        np_dtype = opts.np_dtype
+        # float32 runs trace and run with x64 off, so that diffrax's internals (times, event
+        # root finding) are float32 too rather than silently promoting the state back to
+        # float64.
+        self.precision = (
+            jax.enable_x64(False) if opts.dtype == "float32" else contextlib.nullcontext()
+        )
+        self.net = Network(tissue)
+        self.x = np.array(tissue.vertices, dtype=np.float64)
+        self.pinned = np.array(tissue.fixed, dtype=bool)
+        self.x_fixed = self.x[self.pinned].copy()
+        watch = tissue.has_wound
+        self.m0 = (tissue.wound_area(), tissue.wound_perimeter())[opts.k_measure] if watch else 1.0
+        self.cfg = SegmentConfig(
+            solver=opts.solver,
+            controller=opts.controller,
+            dt0=opts.dt,
+            max_steps=opts.max_steps,
+            measure=opts.measure,
+            use_t1=opts.t1,
+            watch_wound=bool(watch),
+            n_snapshots=int(snap.size),
+        )
+        self.jparams = params.astype(np_dtype)
+        # numpy inputs: the jitted call transfers them itself (fewer host dispatches per
+        # segment). The save grid is padded to a power of two (with t_max) so that runs of
+        # different lengths share one compilation; the padding is dropped on the host.
+        n_pad = max(16, 1 << int(np.ceil(np.log2(len(grid)))))
+        self.j_ts = np.full(n_pad, opts.t_max, dtype=np_dtype)
+        self.j_ts[: len(grid)] = grid
+        self.j_snap = np.asarray(snap if snap.size else np.zeros(1), dtype=np_dtype)
+        self.j_lmin = np.asarray(opts.l_min, dtype=np_dtype)
+        # Event levels; once crossed (with stop_on_outcome=False) a level is moved to +-inf.
+        self.st = OutcomeState(
+            close_level=opts.closure_ratio * self.m0,
+            open_level=opts.open_ratio * self.m0,
+            watch=watch,
+        )
+        self.rec_t: list = []
+        self.rec_obs: list = []
+        self.rec_sides: list = []
+        self.rec_nt1: list = []
+        self.snapshots: list[tuple[float, Tissue]] = []
+        self.events: list[tuple[float, str, tuple]] = []
+        self.schedule: list[ScheduleEntry] = []
+        self.t, self.n_steps = 0.0, 0
+        self.first = True  # no record kept yet (t = 0 still to be recorded)
+        self.ops: list[tuple] = []  # the topology changes after the last segment
+        self.obs_end = None
+        self.done = False
+
+    @property
+    def n_t1(self) -> int:
+        return sum(1 for e in self.events if e[1] == "t1")
+
+    def initial_remodel(self) -> None:
+        """Exchange the edges already below l_min at t = 0 (common in raw Voronoi networks),
+        which would never cross the threshold, as a zero-length segment of the schedule."""
+        if not self.opts.t1:
+            return
+        arrays0, pre_ops = self.net.arrays(self.opts.np_dtype), []
+        try:
+            remodel(self.net, self.x, self.opts.l_min, self.opts.l_new, 0.0, self.events, pre_ops)
+        except TopologyError as e:
+            raise ValueError(f"the initial network cannot be remodelled: {e}") from None
+        if pre_ops:
+            entry = ScheduleEntry(0.0, 0.0, dict(arrays0), tuple(self.tissue.wound), tuple(pre_ops))
+            self.schedule.append(entry)
+            if pre_ops[-1][0] == "collapse":
+                raise ValueError("the wound is a triangle shorter than l_min at t = 0")
+
+    def integrate(self) -> dict:
+        """Run one jitted segment from the current state; returns its outputs on the host."""
+        np_dtype = self.opts.np_dtype
+        arrays = self.net.arrays(np_dtype)
+        with self.precision:
+            out = segment(
+                self.cfg,
+                np.ascontiguousarray(self.x.T, dtype=np_dtype),
+                np.asarray(self.t, dtype=np_dtype),
+                np.asarray(self.opts.t_max, dtype=np_dtype),
+                Topology.from_arrays(arrays, self.net.n_cells),
+                self.jparams,
+                np.asarray(self.st.close_level, dtype=np_dtype),
+                np.asarray(self.st.open_level, dtype=np_dtype),
+                np.asarray(self.m0, dtype=np_dtype),
+                self.j_lmin,
+                self.j_ts,
+                self.j_snap,
+            )
+            out = jax.device_get(out)
+        out["t_end"] = float(out["t_end"])
+        y = np.array(out["y"], dtype=np.float64).T.copy()
+        # Dense interpolation at an event time rounds fixed positions by an ulp: pin them.
+        y[self.pinned] = self.x_fixed
+        out["y"] = y
+        out["arrays"] = arrays
+        out["wound"] = tuple(self.net.wound)
+        return out
+
+    def record(self, out: dict) -> None:
+        """Keep the segment's saved observables and snapshots that lie in `[t, t_end]`."""
+        grid, t, t_end = self.grid, self.t, out["t_end"]
+        obs = np.asarray(out["obs"], dtype=np.float64)[: len(grid)]
+        keep = (grid >= t) if self.first else (grid > t)
+        keep &= grid <= t_end + 1e-12 * max(1.0, t_end)
+        keep &= np.all(np.isfinite(obs), axis=1)
+        n = int(keep.sum())
+        self.rec_t.extend(grid[keep])
+        self.rec_obs.extend(obs[keep])
+        self.rec_sides.extend([len(out["wound"])] * n)
+        self.rec_nt1.extend([self.n_t1] * n)
+        if self.snap.size:
+            sn = np.asarray(out["snaps"], dtype=np.float64)
+            sel = ((self.snap >= t) if self.first else (self.snap > t)) & (self.snap <= t_end)
+            for ts_, xs in zip(self.snap[sel], sn[sel]):
+                self.snapshots.append((float(ts_), self.net.to_tissue(xs.T)))
+        # A zero-length first segment (a T1 due at t = 0) saves nothing: keep t = 0 for the next.
+        self.first = self.first and not t_end > t
+        self.obs_end = np.asarray(out["obs_end"], dtype=np.float64)
+        self.n_steps += int(out["n_steps"])
+
+    def act(self, out: dict) -> None:
+        """Act on what stopped the segment (failure, outcome, T1s) and decide whether to go on."""
+        st, opts = self.st, self.opts
+        t_seg0, t_end, y = self.t, out["t_end"], out["y"]
+        self.t, self.x, self.ops = t_end, y, []
+        entry = (t_seg0, t_end, dict(out["arrays"]), out["wound"])
+        if not np.all(np.isfinite(y[self.net.used_vertices(len(y))])):
+            st.fail(RESULTS.diverged)
+        elif not bool(out["ok"]):
+            st.fail(out["result"])
+        if st.outcome == "failed":
+            self.schedule.append(ScheduleEntry(*entry, ()))
+            self.done = True
+            return
+        mask = np.asarray(out["mask"])
+        after_segment(
+            st,
+            self.net,
+            self.x,
+            mask,
+            t_end,
+            opts.l_min,
+            opts.l_new,
+            self.events,
+            self.ops,
+            opts.k_measure,
+            self.stop_on_outcome,
+        )
+        self.schedule.append(ScheduleEntry(*entry, tuple(self.ops)))
+        if st.outcome is not None and (self.stop_on_outcome or st.outcome == "failed"):
+            self.done = True
+        elif t_end >= opts.t_max * (1 - 1e-12):
+            self.done = True
+        elif len(self.schedule) >= self.max_segments:
+            st.fail(RESULTS.segment_limit, f"(more than max_segments = {self.max_segments})")
+            self.done = True
+
+    def _final_record(self, final: Tissue) -> None:
+        """Record the final state at the exact stopping time; after a topology change at that
+        time it replaces a save point that holds the state before the change."""
+        t = self.t
+        recs = (self.rec_t, self.rec_obs, self.rec_sides, self.rec_nt1)
+        if self.ops and self.rec_t and self.rec_t[-1] >= t - 1e-12:
+            for rec in recs:
+                rec.pop()
+        if not self.rec_t or self.rec_t[-1] < t - 1e-12:
+            obs_end = self.obs_end
+            if self.ops:  # the topology changed after the segment's last observation
+                e_end = (
+                    float(energy(self.x, final, self.params))
+                    if self.st.outcome != "failed"
+                    else np.nan
+                )
+                obs_end = np.array([final.wound_area(), final.wound_perimeter(), e_end])
+            self.rec_t.append(t)
+            self.rec_obs.append(obs_end)
+            self.rec_sides.append(len(self.net.wound))
+            self.rec_nt1.append(self.n_t1)
+
+    def finish(self) -> SimResult:
+        opts, tissue = self.opts, self.tissue
+        final = self.net.to_tissue(self.x)
+        self._final_record(final)
+        obs = np.array(self.rec_obs).reshape(-1, 3)
+        outcome, closure_time = final_outcome(
+            self.st, obs[-1, opts.k_measure] / self.m0, self.t, opts.closure_ratio
+        )
+        fixed_step = opts.fixed_step
+        config = dict(
+            t_max=opts.t_max,
+            t1=opts.t1,
+            l_min=opts.l_min,
+            l_new=opts.l_new,
+            solver=type(opts.solver).__name__,
+            controller=type(opts.controller).__name__,
+            rtol=opts.rtol if not fixed_step else None,
+            atol=opts.atol if not fixed_step else None,
+            dt=opts.dt,
+            closure_ratio=opts.closure_ratio,
+            open_ratio=opts.open_ratio,
+            measure=opts.measure,
+            dtype=opts.dtype,
+            n_cells=tissue.n_cells,
+            n_wound_cells=tissue.n_wound_cells,
+            wound_capacity=int(self.net.capacity.wound),
+        )
+        return SimResult(
+            t=np.array(self.rec_t, dtype=np.float64),
+            wound_area=obs[:, 0].copy(),
+            wound_perimeter=obs[:, 1].copy(),
+            wound_sides=np.array(self.rec_sides, dtype=np.int64),
+            energy=obs[:, 2].copy(),
+            n_t1=np.array(self.rec_nt1, dtype=np.int64),
+            outcome=outcome,
+            closure_time=None if closure_time is None else float(closure_time),
+            t_final=float(self.t),
+            status=self.st.status,
+            initial=tissue,
+            final=final,
+            snapshots=tuple(self.snapshots),
+            t1_events=tuple(self.events),
+            schedule=tuple(self.schedule),
+            params=self.params,
+            config=config,
+            solver=(opts.solver, opts.controller),
+            n_steps=int(self.n_steps),
+        )
+
+
+def relax(tissue: Tissue, params: Params, t_relax: float, **kwargs) -> Tissue:
+    """Relax a network (usually before wounding) by integrating it for `t_relax` tau_mu.
+
+    The reference protocol relaxes the intact tissue for 50 Euler steps of 0.05 tau_mu
+    (t_relax = 2.5) before removing the wound cells. Keyword arguments go to `simulate`.
+
+    **Returns:** the relaxed `Tissue` (same topology unless T1s occurred).
+
+    **Raises:** `ValueError` for invalid arguments; `vmjax.SimulationError` (a `RuntimeError`)
+    if the relaxation fails.
+    """
+    res = simulate(tissue, params, t_relax, stop_on_outcome=False, **kwargs)
+    if res.outcome == "failed":
+        raise SimulationError(f"relaxation failed: {res.status}")
+    return res.final

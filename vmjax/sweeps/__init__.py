@@ -1,0 +1,16 @@
+"""Sweeps: many runs at once over a parameter grid and several networks, batched and resumable.
+
+- `sweep` -> `SweepResult` (one row per run, `COLUMNS`; the traces; the configuration);
+  `NamedTissue` labels a network's rows; `GRID_KEYS` are the axes a grid may vary;
+- files: `runs.csv`, `traces.npz` and `sweep.json`, written as runs complete, read back by
+  `load_sweep`.
+
+The package is named `sweeps` (not `sweep`) so that `vmjax.sweep` stays the function.
+"""
+
+from ._files import load_sweep as load_sweep
+from ._grid import GRID_KEYS as GRID_KEYS
+from ._grid import NamedTissue as NamedTissue
+from ._result import COLUMNS as COLUMNS
+from ._result import SweepResult as SweepResult
+from ._sweep import sweep as sweep
