@@ -16,7 +16,7 @@ ROOT = pathlib.Path(vmjax.__file__).parent
 # Shared helpers at the top, then the stages in the order they may import each other. The
 # theory stands alone: it may use the shared helpers only.
 RANK = {
-    "_version": 0,
+    "_domains": 0,
     "_custom_types": 0,
     "_util": 0,
     "_results": 0,

@@ -3,7 +3,8 @@
 Public API (everything else is private), by stage:
 
 - networks (`vmjax.mesh`): `hexagonal_tissue`, `voronoi_tissue`, `make_wound`, `Tissue`,
-  `load_tissue`, `plot_tissue`, `MalformedNetworkError`;
+  `load_tissue`, `plot_tissue`, `MalformedNetworkError`; from segmented images:
+  `from_label_image`, `from_skeleton`, `read_image`;
 - topology (`vmjax.topology`): `Topology`, `tissue_topology`;
 - physics (`vmjax.physics`): `Params`, `energy`, `forces`;
 - dynamics (`vmjax.dynamics`): `simulate` -> `SimResult`, `relax`, `RunOptions`, `REFERENCE`,
@@ -11,7 +12,8 @@ Public API (everything else is private), by stage:
 - sweeps (`vmjax.sweeps`): `sweep` -> `SweepResult`, `NamedTissue`, `load_sweep`;
 - `vmjax.analysis`: thresholds, fits and the paper's Figs. 4-6; `vmjax.theory`: the mean-field
   theory of the paper;
-- failures: `RESULTS` (the vocabulary of a run's `status`), `SimulationError`.
+- failures: `RESULTS` (the vocabulary of a run's `status`), `SimulationError`; inputs:
+  `ArgumentError` (a value outside its documented domain), `LongRunWarning`.
 
 The names are loaded on first use (PEP 562), so that `import vmjax` costs only JAX's import and
 the command line can configure equinox before it loads. Computations are in float64: importing
@@ -24,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import jax as _jax
 
-from ._version import __version__ as __version__
+__version__ = "0.1.0"
 
 # Without this JAX silently truncates to float32 (README, "Units and precision").
 _jax.config.update("jax_enable_x64", True)
@@ -38,6 +40,9 @@ _EXPORTS = {
     "load_tissue": "mesh",
     "plot_tissue": "mesh",
     "MalformedNetworkError": "mesh",
+    "from_label_image": "mesh",
+    "from_skeleton": "mesh",
+    "read_image": "mesh",
     "Topology": "topology",
     "tissue_topology": "topology",
     "Params": "physics",
@@ -56,6 +61,8 @@ _EXPORTS = {
     "load_sweep": "sweeps",
     "RESULTS": "_results",
     "SimulationError": "_results",
+    "ArgumentError": "_domains",
+    "LongRunWarning": "_domains",
 }
 _SUBPACKAGES = (
     "analysis",
@@ -97,6 +104,8 @@ if TYPE_CHECKING:  # what the names are, for type checkers and IDEs
     from . import sweeps as sweeps
     from . import theory as theory
     from . import topology as topology
+    from ._domains import ArgumentError as ArgumentError
+    from ._domains import LongRunWarning as LongRunWarning
     from ._results import RESULTS as RESULTS
     from ._results import SimulationError as SimulationError
     from .dynamics import REFERENCE as REFERENCE
@@ -108,10 +117,13 @@ if TYPE_CHECKING:  # what the names are, for type checkers and IDEs
     from .dynamics import simulate as simulate
     from .mesh import MalformedNetworkError as MalformedNetworkError
     from .mesh import Tissue as Tissue
+    from .mesh import from_label_image as from_label_image
+    from .mesh import from_skeleton as from_skeleton
     from .mesh import hexagonal_tissue as hexagonal_tissue
     from .mesh import load_tissue as load_tissue
     from .mesh import make_wound as make_wound
     from .mesh import plot_tissue as plot_tissue
+    from .mesh import read_image as read_image
     from .mesh import voronoi_tissue as voronoi_tissue
     from .physics import Params as Params
     from .physics import energy as energy

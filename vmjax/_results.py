@@ -32,6 +32,11 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     stalled = "No progress: an event stopped the solver but none of its conditions was met."
     step_limit = "The run reached its step limit (`max_steps`)."
     segment_limit = "The run reached its limit on topology changes (`max_segments`)."
+    invalid_tissue = (
+        "The tissue became invalid: a cell folded over itself (or lost its star shape, the onset "
+        "of a fold) or turned clockwise; areas and energies are meaningless from then on."
+    )
+    stiff = "The dynamics is too stiff for the solver from the start."
 
 
 def failure_status(result, detail: str | None = None) -> str:

@@ -86,7 +86,7 @@ def versions() -> dict[str, str]:
     import jaxlib
     import optimistix
 
-    from ._version import __version__
+    from . import __version__
 
     return dict(
         vmjax=__version__,

@@ -131,8 +131,12 @@ def test_figures(tmp_path, capsys):
         (["diagram", "--out", "x.png", "--p0-min", "4", "--p0-max", "3"], "--p0-min"),
     ],
 )
-def test_bad_arguments_raise_value_error(argv, message):
-    args = _parser().parse_args(["theory", *argv])
+def test_bad_arguments_raise_value_error(argv, message, capsys):
+    try:
+        args = _parser().parse_args(["theory", *argv])
+    except SystemExit as e:  # refused by the flag's domain already (vmjax._domains)
+        assert e.code == 2 and message in capsys.readouterr().err
+        return
     with pytest.raises(ValueError, match=message) as info:
         args.func(args)
     assert "\n" not in str(info.value)

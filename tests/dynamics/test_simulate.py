@@ -99,7 +99,10 @@ def test_default_tolerance_does_not_miss_a_closure(hex1):
 
 def test_fixed_vertices_do_not_move_and_area_is_conserved(voronoi_wound):
     t = voronoi_wound
-    r = vmjax.simulate(t, vmjax.Params(1.429, 3.8, 0.3), 3.0, snapshot_times=[1.0, 2.0])
+    # A cell of this network folds for a while (the fold watch would stop the run): go on.
+    r = vmjax.simulate(
+        t, vmjax.Params(1.429, 3.8, 0.3), 3.0, snapshot_times=[1.0, 2.0], invalid_tissue="continue"
+    )
     assert np.array_equal(r.final.vertices[t.fixed], t.vertices[t.fixed])
     total0 = t.cell_areas().sum() + t.wound_area()
     for _, snap in r.snapshots + ((r.t_final, r.final),):
@@ -145,8 +148,10 @@ def test_wound_closes_by_t1s_and_collapse():
     """With closure only by collapse (closure_ratio = 0) the wound loses sides by T1s until its
     last triangle collapses into a vertex (T2-like)."""
     t = vmjax.make_wound(vmjax.voronoi_tissue(100, 4), 1)
-    r = vmjax.simulate(t, vmjax.Params(1.429, 3.5, 1.0), 10.0, closure_ratio=0.0)
-    assert r.outcome == "closed"
+    # Cell 0 of this network folds transiently near t = 0.2 (and unfolds): go on through it.
+    p = vmjax.Params(1.429, 3.5, 1.0)
+    r = vmjax.simulate(t, p, 10.0, closure_ratio=0.0, invalid_tissue="continue")
+    assert r.outcome == "closed" and "cell 0" in r.status
     kinds = [e[1] for e in r.t1_events]
     assert kinds[-1] == "collapse" and "t1" in kinds
     assert not r.final.has_wound

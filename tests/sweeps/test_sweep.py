@@ -47,7 +47,11 @@ def _check_against_simulate(result, tissues_by_name, **kw):
         else:
             assert row["closure_time"] == pytest.approx(ref.closure_time, rel=1e-6)
         assert row["t_final"] == pytest.approx(ref.t_final, rel=1e-6)
+        assert row["status"] == ref.status, row
         final = ref.final
+        if ref.outcome == "failed":  # a failed row has no final measures
+            assert np.isnan(row["area_final"]) and np.isnan(row["perimeter_final"])
+            continue
         assert row["area_final"] == pytest.approx(final.wound_area(), rel=1e-6, abs=1e-9)
         assert row["perimeter_final"] == pytest.approx(final.wound_perimeter(), rel=1e-6, abs=1e-9)
         # The trace is simulate's record on the shared grid.
@@ -70,10 +74,15 @@ def test_vmap_equals_loop_hex(hex_tissue):
 def test_vmap_equals_loop_voronoi_with_t1s(voronoi_tissues):
     """Different networks (padded to a common capacity) with T1s: each member's own topology."""
     grid = dict(p0=[3.7, 3.8], lambda_w=[0.1, 0.3])
-    res = vmjax.sweep(voronoi_tissues, grid, T_MAX, slots=3, steps_per_round=16)
+    # Some of these runs fold a cell: they go on (the same status in sweep and simulate).
+    kw = dict(invalid_tissue="continue")
+    res = vmjax.sweep(voronoi_tissues, grid, T_MAX, slots=3, steps_per_round=16, **kw)
     assert res.table["n_t1"].sum() > 0
     assert set(res.table["tissue"]) == {"voronoi-1", "voronoi-2"}
     assert list(res.table["seed"][:4]) == [1] * 4
+    _check_against_simulate(res, {n.name: n.tissue for n in voronoi_tissues}, **kw)
+    # And the default fails them, in both.
+    res = vmjax.sweep(voronoi_tissues, grid, T_MAX, slots=3, steps_per_round=16)
     _check_against_simulate(res, {n.name: n.tissue for n in voronoi_tissues})
 
 
@@ -287,6 +296,7 @@ def test_failing_member_is_recorded(hex_tissue):
         T_MAX,
         measure="perimeter",
         open_ratio=1e300,
+        allow_unphysical=True,
     )
     bad = res.table["gamma"] == 1e4
     assert res.table["outcome"][bad][0] == "failed"

@@ -12,6 +12,9 @@ import os
 import sys
 
 __all__ = [
+    "FLAGS",
+    "domain",
+    "flag",
     "EXIT_FAILED",
     "EXIT_USAGE",
     "Parser",
@@ -34,6 +37,47 @@ class Parser(argparse.ArgumentParser):
     def error(self, message):  # noqa: D102
         sys.stderr.write(f"vmjax: error: {message} (see '{self.prog} --help')\n")
         sys.exit(EXIT_USAGE)
+
+
+#: The flags whose name is not the API argument's with dashes.
+FLAGS = {
+    "t_relax": "--relax-time",
+    "lloyd_iterations": "--lloyd",
+    "allow_unphysical": "--allow-unphysical",
+}
+
+
+def flag(argument: str) -> str:
+    """The command-line flag of an API argument (`rtol` -> `--rtol`)."""
+    return FLAGS.get(argument, "--" + argument.replace("_", "-"))
+
+
+def domain(flag_name: str, argument: str | None = None):
+    """An argparse type: a value in the documented domain of `argument` (`vmjax._domains`),
+    or a one-line error naming the flag. Physical ranges are checked later, by the API, so that
+    `--allow-unphysical` can lift them."""
+    from .._domains import DOMAINS, ArgumentError
+
+    name = argument or flag_name.lstrip("-").replace("-", "_")
+    dom = DOMAINS[name]
+
+    def conv(s):
+        if dom.kind == "int":
+            try:
+                v = int(s)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{s!r}: must be an integer") from None
+        else:
+            try:
+                v = float(s)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{s!r}: must be a number") from None
+        try:
+            return dom.check(name, v, unphysical=True)
+        except ArgumentError as e:
+            raise argparse.ArgumentTypeError(f"{s}: {e.allowed}") from None
+
+    return conv
 
 
 def finite_float(name):

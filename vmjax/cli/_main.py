@@ -15,8 +15,9 @@ import os
 import sys
 import traceback
 
-from .._version import __version__
-from ._common import EXIT_FAILED, EXIT_USAGE, Parser
+from .. import __version__
+from ._common import EXIT_FAILED, EXIT_USAGE, Parser, flag
+from ._network import add_network_parser
 from ._simulate import add_simulate_parser
 from ._sweep import add_sweep_parser
 from ._theory import add_theory_parser
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate_parser(sub)
     add_sweep_parser(sub)
     add_theory_parser(sub)
+    add_network_parser(sub)
     return parser
 
 
@@ -66,11 +68,15 @@ def main(argv=None) -> int:
         # `import vmjax` does not do, so this must come first; a value the user set is kept.
         # Library users can set `EQX_ON_ERROR=nan` themselves for the same effect (README).
         os.environ.setdefault("EQX_ON_ERROR", "nan")
+    from .._domains import ArgumentError
     from .._results import SimulationError
     from ..topology import TopologyError
 
     try:
         return int(args.func(args) or 0)
+    except ArgumentError as e:  # the API's argument named as the command line's flag
+        sys.stderr.write(f"vmjax: error: {e.message(flag(e.argument))}\n")
+        return EXIT_USAGE
     except (ValueError, OSError) as e:
         sys.stderr.write(f"vmjax: error: {_message(e)}\n")
         return EXIT_USAGE

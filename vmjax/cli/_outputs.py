@@ -7,14 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from .._plotting import new_axes, save
 from .._util import atomic_json
-from .._version import __version__
 
 __all__ = ["write_result"]
 
 
-def write_result(result, out_dir, figures: bool = True) -> dict[str, str]:
+def write_result(
+    result, out_dir, figures: bool = True, protocol: dict | None = None
+) -> dict[str, str]:
     """Write a `SimResult` to `out_dir` (created if needed).
 
     Files:
@@ -41,6 +43,8 @@ def write_result(result, out_dir, figures: bool = True) -> dict[str, str]:
         {"t": float(t), "kind": kind, "vertices": [int(v) for v in verts]}
         for t, kind, verts in result.t1_events
     ]
+    if protocol is not None:  # how the tissue was prepared (relaxation, preset, network)
+        summary["protocol"] = protocol
     summary["version"] = __version__
     paths["result"] = atomic_json(out / "result.json", summary, indent=1, newline=False)
     arrays = dict(

@@ -6,9 +6,16 @@ import json
 import os
 import sys
 
-from ._common import check_writable, finite_float, positive_int
+from ._common import check_writable, domain, finite_float
 
-__all__ = ["add_simulate_parser", "add_network_flags", "add_model_flags", "add_run_flags"]
+__all__ = [
+    "add_simulate_parser",
+    "add_network_flags",
+    "add_model_flags",
+    "add_run_flags",
+    "build_tissue",
+    "params_from_args",
+]
 
 
 def add_simulate_parser(sub) -> None:
@@ -40,16 +47,18 @@ def add_network_flags(p) -> None:
         help="'hex' (regular hexagons), 'voronoi' (irregular) or the path of a "
         "network file written by Tissue.save (default hex)",
     )
-    p.add_argument("--rows", type=positive_int("--rows"), default=15, help="hex rows (15)")
-    p.add_argument("--cols", type=positive_int("--cols"), default=15, help="hex columns (15)")
+    p.add_argument("--rows", type=domain("--rows"), default=15, help="hex rows (15)")
+    p.add_argument("--cols", type=domain("--cols"), default=15, help="hex columns (15)")
     p.add_argument(
-        "--n-cells",
-        type=positive_int("--n-cells"),
-        default=225,
-        help="voronoi: number of cells (225)",
+        "--n-cells", type=domain("--n-cells"), default=225, help="voronoi: number of cells (225)"
     )
-    p.add_argument("--seed", type=int, default=0, help="voronoi: random seed (0)")
-    p.add_argument("--lloyd", type=int, default=5, help="voronoi: Lloyd iterations (5)")
+    p.add_argument("--seed", type=domain("--seed"), default=0, help="voronoi: random seed (0)")
+    p.add_argument(
+        "--lloyd",
+        type=domain("--lloyd", "lloyd_iterations"),
+        default=5,
+        help="voronoi: Lloyd iterations (5)",
+    )
     p.add_argument(
         "--preferred-area",
         choices=("mean", "own"),
@@ -58,26 +67,22 @@ def add_network_flags(p) -> None:
     )
     p.add_argument(
         "--wound-cells",
-        type=int,
+        type=domain("--wound-cells"),
         default=1,
         help="N_W, cells removed at the centre (1; 0 for no wound)",
     )
 
 
 def add_model_flags(p) -> None:
-    """The model parameters: `--gamma`, `--p0`, `--lambda-w` or `--lambda-ps`."""
+    """The model parameters: `--gamma`, `--p0`, `--lambda-w` or `--lambda-ps`, and the opt-in
+    `--allow-unphysical` for values outside the model's physical range."""
     p.add_argument(
-        "--gamma",
-        type=finite_float("--gamma"),
-        default=1.429,
-        help="perimeter stiffness gamma (1.429)",
+        "--gamma", type=domain("--gamma"), default=1.429, help="perimeter stiffness gamma (1.429)"
     )
-    p.add_argument(
-        "--p0", type=finite_float("--p0"), default=3.5, help="target shape index p0 (3.5)"
-    )
+    p.add_argument("--p0", type=domain("--p0"), default=3.5, help="target shape index p0 (3.5)")
     p.add_argument(
         "--lambda-w",
-        type=finite_float("--lambda-w"),
+        type=domain("--lambda-w"),
         default=None,
         help="wound line tension lambda_W (0.5)",
     )
@@ -87,12 +92,17 @@ def add_model_flags(p) -> None:
         default=None,
         help="purse-string tension instead: lambda_W = lambda_ps + gamma p0",
     )
+    p.add_argument(
+        "--allow-unphysical",
+        action="store_true",
+        help="accept gamma, p0, lambda_W outside the physical ranges of docs/simulate.md",
+    )
 
 
 def add_run_flags(p) -> None:
     """The options of a run: time, T1s and their lengths, solver, outcome rules, precision."""
     p.add_argument(
-        "--t-max", type=finite_float("--t-max"), default=10.0, help="final time in tau_mu (10)"
+        "--t-max", type=domain("--t-max"), default=10.0, help="final time in tau_mu (10)"
     )
     t1 = p.add_mutually_exclusive_group()
     t1.add_argument(
@@ -104,11 +114,11 @@ def add_run_flags(p) -> None:
     )
     t1.add_argument("--no-t1", dest="t1", action="store_false", help="switch T1s off")
     p.add_argument(
-        "--l-min", type=finite_float("--l-min"), default=None, help="T1 threshold length (0.0282)"
+        "--l-min", type=domain("--l-min"), default=None, help="T1 threshold length (0.0282)"
     )
     p.add_argument(
         "--l-new",
-        type=finite_float("--l-new"),
+        type=domain("--l-new"),
         default=None,
         help="length of the new edge after a T1 (0.0489)",
     )
@@ -118,35 +128,35 @@ def add_run_flags(p) -> None:
         default=None,
         help="integrator (bosh3: adaptive, default; euler: fixed step --dt)",
     )
-    p.add_argument("--rtol", type=finite_float("--rtol"), default=None, help="(1e-5; float32 1e-4)")
-    p.add_argument("--atol", type=finite_float("--atol"), default=None, help="(1e-7; float32 1e-6)")
+    p.add_argument("--rtol", type=domain("--rtol"), default=None, help="(1e-5; float32 1e-4)")
+    p.add_argument("--atol", type=domain("--atol"), default=None, help="(1e-7; float32 1e-6)")
     p.add_argument(
         "--dt",
-        type=finite_float("--dt"),
+        type=domain("--dt"),
         default=None,
         help="Euler step (0.01; reference preset 0.05)",
     )
     p.add_argument(
         "--save-every",
-        type=finite_float("--save-every"),
+        type=domain("--save-every"),
         default=0.1,
         help="spacing of the recorded series in tau_mu (0.1)",
     )
     p.add_argument(
         "--relax-time",
-        type=finite_float("--relax-time"),
-        default=0.0,
+        type=domain("--relax-time", "t_relax"),
+        default=None,
         help="relax the intact tissue this long before wounding (0; reference 2.5)",
     )
     p.add_argument(
         "--preset",
         choices=("reference",),
         default=None,
-        help="'reference': the authors' protocol (Euler dt=0.05, 2.5 relaxation, "
-        "A0 = own area for voronoi)",
+        help="'reference': the authors' protocol (Euler dt=0.05, 2.5 relaxation of the intact "
+        "tissue, A0 = own area for voronoi)",
     )
-    p.add_argument("--closure-ratio", type=finite_float("--closure-ratio"), default=1 / 64)
-    p.add_argument("--open-ratio", type=finite_float("--open-ratio"), default=2.0)
+    p.add_argument("--closure-ratio", type=domain("--closure-ratio"), default=1 / 64)
+    p.add_argument("--open-ratio", type=domain("--open-ratio"), default=2.0)
     p.add_argument(
         "--measure",
         choices=("area", "perimeter"),
@@ -154,15 +164,30 @@ def add_run_flags(p) -> None:
         help="wound measure of the outcome rules (area)",
     )
     p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    p.add_argument(
+        "--invalid-tissue",
+        choices=("fail", "continue", "ignore"),
+        default="fail",
+        help="when a cell folds: fail the run (default), continue (the status says so), or "
+        "ignore (no watch)",
+    )
 
 
-def _build_tissue(args, params, relax_kwargs):
+def build_tissue(args, params=None, relax_kwargs=None):
+    """The wounded tissue of the network flags (`add_network_flags`): generated or read, relaxed
+    intact for `relax_time` when asked (the reference protocol), then wounded.
+
+    **Returns:** `(tissue, relax_time)`.
+    """
     import vmjax
 
+    relax_time = getattr(args, "relax_time", None)
+    if relax_time is None:
+        relax_time = 2.5 if getattr(args, "preset", None) == "reference" else 0.0
     if args.network == "hex":
         tissue = vmjax.hexagonal_tissue(args.rows, args.cols)
     elif args.network == "voronoi":
-        pa = "own" if args.preset == "reference" else args.preferred_area
+        pa = "own" if getattr(args, "preset", None) == "reference" else args.preferred_area
         tissue = vmjax.voronoi_tissue(
             args.n_cells, args.seed, lloyd_iterations=args.lloyd, preferred_area=pa
         )
@@ -170,40 +195,66 @@ def _build_tissue(args, params, relax_kwargs):
         tissue = vmjax.load_tissue(args.network)
     else:
         raise ValueError(
-            f"unknown network {args.network!r}: use 'hex', 'voronoi' or the path of a network file"
+            f"--network {args.network!r}: unknown network; use 'hex', 'voronoi' or the path "
+            "of a network file"
         )
-    relax_time = args.relax_time or (2.5 if args.preset == "reference" else 0.0)
-    if relax_time < 0:
-        raise ValueError(f"--relax-time must be >= 0, got {relax_time}")
-    if args.wound_cells < 0:
-        raise ValueError(f"--wound-cells must be >= 0, got {args.wound_cells}")
     if args.wound_cells and tissue.has_wound:
         raise ValueError(
-            "the network file already has a wound; pass --wound-cells 0 to simulate it as it is"
+            f"--network {args.network}: the network file already has a wound; pass "
+            "--wound-cells 0 to simulate it as it is"
+        )
+    if tissue.has_wound and relax_time > 0:
+        why = "--preset reference relaxes" if args.relax_time is None else "--relax-time relaxes"
+        raise ValueError(
+            f"--network {args.network}: {why} the intact tissue before wounding, and this file "
+            "is already wounded: give an intact network with --wound-cells N, or --relax-time 0 "
+            "to run the wounded file as it is"
+        )
+    if args.wound_cells >= tissue.n_cells:
+        raise ValueError(
+            f"--wound-cells {args.wound_cells}: the network has only {tissue.n_cells} cells"
         )
     if relax_time > 0:
         tissue = vmjax.relax(
-            tissue, vmjax.Params(params.gamma, params.p0, 0.0), relax_time, **relax_kwargs
+            tissue, vmjax.Params(params.gamma, params.p0, 0.0), relax_time, **(relax_kwargs or {})
         )
     if args.wound_cells:
         tissue = vmjax.make_wound(tissue, args.wound_cells)
-    return tissue
+    return tissue, relax_time
 
 
-def _cmd_simulate(args) -> int:
+def params_from_args(args):
+    """`vmjax.Params` of the model flags (`add_model_flags`), in their physical ranges unless
+    `--allow-unphysical`."""
     import vmjax
+
+    from .._domains import ArgumentError, check, check_params
 
     if args.lambda_w is not None and args.lambda_ps is not None:
         raise ValueError("give either --lambda-w or --lambda-ps, not both")
     if args.lambda_ps is not None:
         params = vmjax.Params.from_purse_string(args.gamma, args.p0, args.lambda_ps)
+        try:
+            check("lambda_w", float(params.lambda_w), unphysical=args.allow_unphysical)
+        except ArgumentError as e:
+            raise ArgumentError(
+                "lambda_ps",
+                args.lambda_ps,
+                f"gives lambda_W = lambda_ps + gamma p0 = {float(params.lambda_w):g}, which "
+                f"{e.allowed}",
+                e.hint,
+            ) from None
     else:
         lw = 0.5 if args.lambda_w is None else args.lambda_w
         params = vmjax.Params(gamma=args.gamma, p0=args.p0, lambda_w=lw)
-    if args.lambda_w is not None and args.lambda_w < 0:
-        raise ValueError(f"--lambda-w must be >= 0, got {args.lambda_w}")
-    if args.t_max <= 0:
-        raise ValueError(f"--t-max must be > 0, got {args.t_max}")
+    check_params(params, args.allow_unphysical)
+    return params
+
+
+def _cmd_simulate(args) -> int:
+    import vmjax
+
+    params = params_from_args(args)
     if args.out is not None:
         check_writable(args.out)
     # The preset supplies defaults; explicit flags override it.
@@ -213,12 +264,23 @@ def _cmd_simulate(args) -> int:
         if v is not None:
             kwargs[key] = v
     kwargs.update(
-        closure_ratio=args.closure_ratio, open_ratio=args.open_ratio, measure=args.measure
+        closure_ratio=args.closure_ratio,
+        open_ratio=args.open_ratio,
+        measure=args.measure,
+        allow_unphysical=args.allow_unphysical,
+        invalid_tissue=args.invalid_tissue,
     )
     # The relaxation before wounding uses the run's own integrator, T1 setting and precision.
     relax_kwargs = {k: kwargs[k] for k in ("solver", "dt", "l_min", "l_new") if k in kwargs}
-    relax_kwargs.update(t1=args.t1, rtol=args.rtol, atol=args.atol, dtype=args.dtype)
-    tissue = _build_tissue(args, params, relax_kwargs)
+    relax_kwargs.update(
+        t1=args.t1,
+        rtol=args.rtol,
+        atol=args.atol,
+        dtype=args.dtype,
+        allow_unphysical=args.allow_unphysical,
+        invalid_tissue=args.invalid_tissue,
+    )
+    tissue, relax_time = build_tissue(args, params, relax_kwargs)
     result = vmjax.simulate(
         tissue,
         params,
@@ -231,12 +293,14 @@ def _cmd_simulate(args) -> int:
         progress=args.progress,
         **kwargs,
     )
+    protocol = dict(relax_time=relax_time, preset=args.preset, network=args.network)
     if args.out is not None:
         from ._outputs import write_result
 
-        write_result(result, args.out, figures=not args.no_figures)
+        write_result(result, args.out, figures=not args.no_figures, protocol=protocol)
     if args.json:
         s = result.summary()
+        s["protocol"] = protocol
         s["version"] = vmjax.__version__
         json.dump(s, sys.stdout)
         sys.stdout.write("\n")

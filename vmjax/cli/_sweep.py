@@ -53,6 +53,8 @@ DEFAULTS = dict(
     figures=True,
     progress=True,
     json=False,
+    allow_unphysical=False,
+    invalid_tissue="fail",
 )
 
 _VORONOI = dict(
@@ -112,6 +114,8 @@ _TYPES = dict(
     figures=bool,
     progress=bool,
     json=bool,
+    allow_unphysical=bool,
+    invalid_tissue=str,
 )
 
 
@@ -142,7 +146,10 @@ def parse_values(name: str, spec) -> list[float]:
             # 12 significant digits remove the round-off of start + i * step (3.8000000000000003)
             vals = [float(f"{start + i * step:.12g}") for i in range(n + 1)]
         else:
-            vals = [_number(name, p) for p in s.split(",") if p.strip() != ""]
+            items = s.split(",")
+            if any(p.strip() == "" for p in items):
+                raise ValueError(f"--{_flag(name)} {s!r}: an empty item (a stray comma?)")
+            vals = [_number(name, p) for p in items]
     if not vals:
         raise ValueError(f"--{_flag(name)} is empty")
     return vals
@@ -229,6 +236,17 @@ def add_sweep_parser(sub) -> None:
         "--no-progress", dest="progress", action="store_const", const=False, help="no progress bar"
     )
     p.add_argument("--json", action="store_const", const=True, help="print a JSON summary")
+    p.add_argument(
+        "--allow-unphysical",
+        action="store_const",
+        const=True,
+        help="accept grid values outside the model's physical ranges",
+    )
+    p.add_argument(
+        "--invalid-tissue",
+        choices=("fail", "continue", "ignore"),
+        help="when a cell folds: fail the run (default), continue, or ignore (no watch)",
+    )
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -282,29 +300,70 @@ def settings_from_args(args) -> dict:
     return s
 
 
-def _positive(s, name, allow_zero=False):
-    v = s[name]
-    if v is None:
-        return
-    ok = v >= 0 if allow_zero else v > 0
-    if not (math.isfinite(v) and ok):
-        raise ValueError(f"--{_flag(name)} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+#: The settings checked against the API's domains (`vmjax._domains`), by API name.
+_DOMAIN_OF = dict(
+    rows="rows",
+    cols="cols",
+    n_cells="n_cells",
+    n_networks="n_networks",
+    seed="seed",
+    lloyd="lloyd_iterations",
+    wound_cells="wound_cells",
+    relax_time="t_relax",
+    t_max="t_max",
+    l_min="l_min",
+    l_new="l_new",
+    dt="dt",
+    rtol="rtol",
+    atol="atol",
+    save_every="save_every",
+    closure_ratio="closure_ratio",
+    open_ratio="open_ratio",
+    slots="slots",
+    steps_per_round="steps_per_round",
+    devices="devices",
+)
+
+
+def check_settings(s: dict) -> None:
+    """Every merged setting (defaults, preset, TOML, flags) in its documented domain; the grid
+    values in the model's physical ranges unless `allow_unphysical`.
+
+    **Raises:** `vmjax.ArgumentError` naming the setting (the CLI shows it as its flag).
+    """
+    from .._domains import ArgumentError, check
+
+    for key, dom in _DOMAIN_OF.items():
+        if s.get(key) is not None:
+            try:
+                s[key] = check(key, s[key], domain=dom)
+            except ArgumentError as e:
+                raise ArgumentError(key, s[key], e.allowed, e.hint) from None
+    if s["wound_cells"] < 1:
+        raise ArgumentError("wound_cells", s["wound_cells"], "must be >= 1 (a sweep needs a wound)")
+    for key in ("gamma", "p0", "lambda_w"):
+        for v in parse_values(key, s[key]):
+            check(key, v, unphysical=bool(s.get("allow_unphysical")))
+    if s["devices"] is not None and not _accelerator_plugin() and s["devices"] > _cpus():
+        # (Checked before JAX starts: the CPU's device count is set from this.)
+        raise ArgumentError("devices", s["devices"], f"this machine has {_cpus()} CPU cores")
+
+
+def _cpus() -> int:
+    return os.cpu_count() or 1
+
+
+def _accelerator_plugin() -> bool:
+    """Whether a JAX accelerator plugin (CUDA, ROCm, TPU) is installed."""
+    import importlib.util
+
+    names = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "libtpu")
+    return any(importlib.util.find_spec(n) is not None for n in names)
 
 
 def _networks(s, params_for_relax):
     import vmjax
 
-    for name in ("rows", "cols", "n_cells", "n_networks"):
-        if s[name] < 1:
-            raise ValueError(f"--{_flag(name)} must be >= 1, got {s[name]}")
-    if s["lloyd"] < 0:
-        raise ValueError(f"--lloyd must be >= 0, got {s['lloyd']}")
-    if s["wound_cells"] < 1:
-        raise ValueError(
-            f"--wound-cells must be >= 1 (a sweep needs a wound), got {s['wound_cells']}"
-        )
-    if s["relax_time"] < 0:
-        raise ValueError(f"--relax-time must be >= 0, got {s['relax_time']}")
     net = s["network"]
     out = []
     if net == "hex":
@@ -327,10 +386,18 @@ def _networks(s, params_for_relax):
         tissue = vmjax.load_tissue(net)
         name = os.path.splitext(os.path.basename(net))[0]
         if tissue.has_wound:
+            if s["relax_time"] > 0:
+                raise ValueError(
+                    f"--network {net}: --relax-time relaxes the intact tissue before wounding, "
+                    "and this file is already wounded: give an intact network, or drop "
+                    "--relax-time to sweep the wounded file as it is"
+                )
             return [vmjax.NamedTissue(name, tissue)]
         base = [(name, tissue, -1)]
     else:
-        raise ValueError(f"unknown network {net!r}: use 'hex', 'voronoi' or a network file")
+        raise ValueError(
+            f"--network {net!r}: unknown network; use 'hex', 'voronoi' or a network file"
+        )
     for name, tissue, seed in base:
         if s["relax_time"] > 0:
             tissue = vmjax.relax(tissue, params_for_relax, s["relax_time"], t1=bool(s["t1"]))
@@ -338,18 +405,25 @@ def _networks(s, params_for_relax):
     return out
 
 
+def _has_sweep(out: str) -> bool:
+    import glob
+
+    return os.path.exists(os.path.join(out, "runs.csv")) or bool(
+        glob.glob(os.path.join(out, "process-*", "runs.csv"))
+    )
+
+
 def _cmd_sweep(args) -> int:
     s = settings_from_args(args)
+    from .._domains import ArgumentError
+
+    check_settings(s)
     grid = {k: parse_values(k, s[k]) for k in ("gamma", "p0", "lambda_w")}
-    for k, name in (("gamma", "--gamma"), ("lambda_w", "--lambda-w")):
-        if any(v < 0 for v in grid[k]):
-            raise ValueError(f"{name} values must be >= 0, got {grid[k]}")
-    for name in ("t_max", "dt", "rtol", "atol", "save_every", "open_ratio", "l_min", "l_new"):
-        _positive(s, name)
-    _positive(s, "closure_ratio", allow_zero=True)
-    for name in ("slots", "steps_per_round", "devices"):
-        if s[name] is not None and s[name] < 1:
-            raise ValueError(f"--{_flag(name)} must be >= 1, got {s[name]}")
+    if s["resume"] and not _has_sweep(s["out"]):
+        raise ValueError(
+            f"--resume: {s['out']} holds no sweep to resume (no runs.csv); drop --resume to "
+            "start one there"
+        )
     check_writable(s["out"])
     set_cpu_devices(s["devices"] or os.cpu_count() or 1)
     enable_compilation_cache()
@@ -365,6 +439,9 @@ def _cmd_sweep(args) -> int:
     tissues = _networks(s, relax_params)
     devices = jax.local_devices()
     if s["devices"] is not None:
+        if s["devices"] > len(devices):
+            kind = devices[0].platform.upper()
+            raise ArgumentError("devices", s["devices"], f"this machine has {len(devices)} {kind}s")
         devices = devices[: s["devices"]]
     result = vmjax.sweep(
         tissues,
@@ -386,6 +463,8 @@ def _cmd_sweep(args) -> int:
         resume=bool(s["resume"]),
         progress=bool(s["progress"]),
         dtype=s["dtype"],
+        allow_unphysical=bool(s["allow_unphysical"]),
+        invalid_tissue=s["invalid_tissue"],
         provenance={
             k: s[k]
             for k in (

@@ -13,6 +13,8 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+from ._common import domain
+
 _NULL_NOTE = "null where there is none"
 
 # The theory functions name their arguments; the command line names its options.
@@ -245,16 +247,24 @@ def _model_parent(*, wound_cells: bool) -> argparse.ArgumentParser:
         "--gamma", type=float, default=1.429, help="perimeter stiffness gamma (default 1.429)"
     )
     group.add_argument(
-        "--n-cells", type=int, default=225, metavar="NC", help="cells N_C (default 225)"
+        "--n-cells",
+        type=domain("--n-cells"),
+        default=225,
+        metavar="NC",
+        help="cells N_C (default 225)",
     )
     if wound_cells:
         group.add_argument(
-            "--wound-cells", type=int, required=True, metavar="NW", help="wound cells N_W"
+            "--wound-cells",
+            type=domain("--wound-cells", "n_wound"),
+            required=True,
+            metavar="NW",
+            help="wound cells N_W",
         )
     shape = group.add_mutually_exclusive_group()
     shape.add_argument(
         "--polygon",
-        type=int,
+        type=domain("--polygon"),
         default=None,  # 6; None so that argparse sees "--polygon 6 --rho R" as a conflict
         metavar="N",
         help="cells are regular N-gons: rho = 1/(4 N tan(pi/N)) (default 6)",
@@ -337,7 +347,7 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
     _lambda_options(p)
     p.add_argument(
         "--phi-w",
-        type=float,
+        type=domain("--phi-w"),
         default=1.0,
         metavar="F",
         help="wound shape factor phi_W in tau_p = phi_W tau_mu (default 1)",
@@ -353,7 +363,7 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE", help="image file to write (.png, ...)")
     p.add_argument(
         "--wound-cells",
-        type=int,
+        type=domain("--wound-cells", "n_wound"),
         nargs="+",
         default=[1, 10],
         metavar="NW",
@@ -363,12 +373,16 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--p0-max", type=float, default=4.0, help="p0 axis end (default 4.0)")
     p.add_argument(
         "--lambda-max",
-        type=float,
+        type=domain("--lambda-max"),
         default=None,
         help="lambda_W axis end (default 1.5 lambda_clo(p0_min))",
     )
-    p.add_argument("--resolution", type=int, default=201, help="grid points per axis")
-    p.add_argument("--dpi", type=float, default=150.0, help="image resolution (default 150)")
+    p.add_argument(
+        "--resolution", type=domain("--resolution"), default=201, help="grid points per axis"
+    )
+    p.add_argument(
+        "--dpi", type=domain("--dpi"), default=150.0, help="image resolution (default 150)"
+    )
 
     energy_parent = _model_parent(wound_cells=False)
     p = _leaf(
@@ -380,7 +394,11 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, metavar="FILE", help="image file to write (.png, ...)")
     p.add_argument(
-        "--wound-cells", type=int, default=10, metavar="NW", help="wound cells N_W (default 10)"
+        "--wound-cells",
+        type=domain("--wound-cells", "n_wound"),
+        default=10,
+        metavar="NW",
+        help="wound cells N_W (default 10)",
     )
     p.add_argument(
         "--p0",
@@ -398,7 +416,12 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="lambda_W of each panel (default 0 0.2)",
     )
     p.add_argument(
-        "--x-max", type=float, default=2.0, help="p_W / p_W(0) axis half-width (default 2)"
+        "--x-max",
+        type=domain("--x-max"),
+        default=2.0,
+        help="p_W / p_W(0) axis half-width (default 2)",
     )
-    p.add_argument("--dpi", type=float, default=150.0, help="image resolution (default 150)")
+    p.add_argument(
+        "--dpi", type=domain("--dpi"), default=150.0, help="image resolution (default 150)"
+    )
     return theory

@@ -17,15 +17,16 @@ from ._options import L_MIN_REFERENCE as L_MIN_REFERENCE
 from ._options import L_NEW_REFERENCE as L_NEW_REFERENCE
 from ._options import REFERENCE as REFERENCE
 from ._options import RunOptions as RunOptions
-from ._options import check_positive as check_positive
 from ._options import default_solver as default_solver
 from ._options import default_tolerances as default_tolerances
 from ._options import make_solver as make_solver
 from ._outcome import OUTCOMES as OUTCOMES
 from ._outcome import OutcomeState as OutcomeState
 from ._outcome import after_segment as after_segment
+from ._outcome import check_folds as check_folds
 from ._outcome import final_outcome as final_outcome
 from ._replay import ReplayResult as ReplayResult
+from ._replay import ReplayWarning as ReplayWarning
 from ._replay import replay as replay
 from ._result import ScheduleEntry as ScheduleEntry
 from ._result import SimResult as SimResult

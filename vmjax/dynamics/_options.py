@@ -15,6 +15,8 @@ import diffrax
 import equinox as eqx
 import numpy as np
 
+from .._domains import ArgumentError, check
+
 __all__ = [
     "L_MIN_REFERENCE",
     "L_NEW_REFERENCE",
@@ -23,7 +25,6 @@ __all__ = [
     "default_solver",
     "default_tolerances",
     "make_solver",
-    "check_positive",
 ]
 
 #: Reference-protocol T1 threshold: 0.05 r0 with r0 = sqrt(A0 / pi) (`docs/model.md` section 7).
@@ -90,25 +91,16 @@ def make_solver(solver, rtol, atol):
     )
 
 
-def check_positive(name, v, allow_zero=False) -> float:
-    """`v` as a float, or a `ValueError` naming `name` unless it is finite and > 0 (>= 0)."""
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {v!r}") from None
-    if not math.isfinite(f) or f < 0 or (f == 0 and not allow_zero):
-        raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {v}")
-    return f
-
-
 class RunOptions(eqx.Module):
     """The validated options of a run (`simulate`) or of every run of a sweep.
 
     Build with `RunOptions.create`, which checks each value; the fields are then plain,
     trusted values. **Fields:** `t_max`, `t1`, `l_min`, `l_new`, `solver` and `controller` (the
     diffrax pair), `rtol`, `atol`, `dt` (the fixed step; `None` for adaptive solvers),
-    `save_every`, `closure_ratio`, `open_ratio`, `measure`, `max_steps`, `dtype`; see
-    `vmjax.simulate` for their meaning and defaults.
+    `save_every`, `closure_ratio`, `open_ratio`, `measure`, `max_steps`, `dtype`,
+    `allow_unphysical` (parameters outside the model's physical range are accepted) and
+    `invalid_tissue` (when a cell folds: `"fail"`, `"continue"`, or `"ignore"`, which does
+    not watch); see `vmjax.simulate` for their meaning and defaults.
     """
 
     t_max: float
@@ -126,6 +118,8 @@ class RunOptions(eqx.Module):
     measure: str
     max_steps: int
     dtype: str
+    allow_unphysical: bool = False
+    invalid_tissue: str = "fail"
 
     @classmethod
     def create(
@@ -145,6 +139,8 @@ class RunOptions(eqx.Module):
         measure: Literal["area", "perimeter"] = "area",
         max_steps: int = 200_000,
         dtype: Literal["float64", "float32"] = "float64",
+        allow_unphysical: bool = False,
+        invalid_tissue: Literal["fail", "continue", "ignore"] = "fail",
         any_t1: bool | None = None,
     ) -> RunOptions:
         """Check every option and build the solver.
@@ -152,30 +148,40 @@ class RunOptions(eqx.Module):
         `any_t1` says whether some run will perform T1s (a sweep's grid may switch them per
         run); by default `t1`.
 
-        **Raises:** `ValueError` naming the first option outside its domain.
+        **Raises:** `vmjax.ArgumentError` (a `ValueError`) naming the first option outside its
+        domain (`vmjax._domains.DOMAINS`, listed in `docs/simulate.md`).
         """
-        t_max = check_positive("t_max", t_max)
-        l_min = check_positive("l_min", l_min)
-        l_new = check_positive("l_new", l_new)
+        t_max = check("t_max", t_max)
+        l_min = check("l_min", l_min)
+        l_new = check("l_new", l_new)
         if (t1 if any_t1 is None else any_t1) and l_new <= l_min:
-            raise ValueError(f"l_new ({l_new}) must exceed l_min ({l_min}), or T1s would repeat")
-        closure_ratio = check_positive("closure_ratio", closure_ratio, allow_zero=True)
-        open_ratio = check_positive("open_ratio", open_ratio)
-        if not closure_ratio < 1.0 < open_ratio:
-            raise ValueError(
-                f"need closure_ratio < 1 < open_ratio, got {closure_ratio} and {open_ratio}"
+            raise ArgumentError(
+                "l_new", l_new, f"must exceed l_min = {l_min:g}, or T1s would repeat at once"
             )
-        if measure not in ("area", "perimeter"):
-            raise ValueError(f"measure must be 'area' or 'perimeter', got {measure!r}")
-        if dtype not in ("float64", "float32"):
-            raise ValueError(f"dtype must be 'float64' or 'float32', got {dtype!r}")
-        save_every = check_positive("save_every", save_every)
+        closure_ratio = check("closure_ratio", closure_ratio)
+        open_ratio = check("open_ratio", open_ratio)
+        measure = check("measure", measure)
+        dtype = check("dtype", dtype)
+        save_every = check("save_every", save_every)
+        max_steps = check("max_steps", max_steps)
+        if isinstance(solver, str):
+            solver = check("solver", solver)
+        rtol = None if rtol is None else check("rtol", rtol)
+        atol = None if atol is None else check("atol", atol)
         rtol, atol = default_tolerances(dtype, rtol, atol)
+        if dtype == "float32" and rtol < 1e-6:
+            raise ArgumentError(
+                "rtol", rtol, "must be >= 1e-6 in float32 (its resolution is 1.2e-7)"
+            )
         solver_obj, controller = make_solver(solver, rtol, atol)
         fixed_step = isinstance(controller, diffrax.ConstantStepSize)
-        dt = check_positive("dt", dt) if fixed_step else None
-        if int(max_steps) != max_steps or max_steps < 1:
-            raise ValueError(f"max_steps must be an integer >= 1, got {max_steps}")
+        dt = check("dt", dt) if fixed_step else None
+        if dt is not None and dt > t_max:
+            raise ArgumentError("dt", dt, f"must be <= t_max = {t_max:g}")
+        if invalid_tissue not in ("fail", "continue", "ignore"):
+            raise ArgumentError(
+                "invalid_tissue", invalid_tissue, "must be 'fail', 'continue' or 'ignore'"
+            )
         return cls(
             t_max=t_max,
             t1=bool(t1),
@@ -190,9 +196,15 @@ class RunOptions(eqx.Module):
             closure_ratio=closure_ratio,
             open_ratio=open_ratio,
             measure=measure,
-            max_steps=int(max_steps),
+            max_steps=max_steps,
             dtype=dtype,
+            allow_unphysical=bool(allow_unphysical),
+            invalid_tissue=invalid_tissue,
         )
+
+    @property
+    def watch_folds(self) -> bool:
+        return self.invalid_tissue != "ignore"
 
     @property
     def fixed_step(self) -> bool:
@@ -206,6 +218,17 @@ class RunOptions(eqx.Module):
     def k_measure(self) -> int:
         """Index of the outcome measure in `(area, perimeter)`."""
         return 0 if self.measure == "area" else 1
+
+    def expected_steps(self) -> float:
+        """A rough number of steps per run (for time estimates): `t_max / dt` for a fixed
+        step, about 10 per tau_mu for the adaptive solvers (measured on the paper's networks)."""
+        return self.t_max / self.dt if self.fixed_step else 10.0 * self.t_max
+
+    def step_cost(self, n_vertices: int) -> float:
+        """Rough seconds per step of one run on this kind of CPU: about 85 ns per vertex and
+        force evaluation (`docs/simulate.md`), one per Euler step, three per Bosh3 step."""
+        stages = 1 if self.fixed_step else (6 if isinstance(self.solver, diffrax.Tsit5) else 3)
+        return 85e-9 * n_vertices * stages + 20e-6
 
     def save_grid(self, limit: int) -> np.ndarray:
         """The record times `0, save_every, ... <= t_max`, refusing more than `limit` of them."""

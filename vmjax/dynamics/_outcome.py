@@ -14,7 +14,7 @@ import numpy as np
 from .._results import OK, RESULTS, failure_status
 from ..topology import TopologyError, remodel
 
-__all__ = ["OutcomeState", "after_segment", "final_outcome", "OUTCOMES"]
+__all__ = ["OutcomeState", "after_segment", "check_folds", "final_outcome", "OUTCOMES"]
 
 #: The outcomes of a run: `"failed"` when it could not be completed, `"none"` without a wound.
 OUTCOMES = ("closed", "partial", "open", "failed", "none")
@@ -73,6 +73,22 @@ def after_segment(
                 st.closure_time, st.close_level = t_end, -np.inf
                 if stop_on_outcome:
                     st.outcome = "closed"
+
+
+def check_folds(st: OutcomeState, net, x, t: float, mode: str) -> bool:
+    """The fold watch after a segment (`Network.fold_check`): a face that folded makes the run
+    fail (`mode="fail"`) or, with `mode="continue"`, leaves its status not ok while the run goes
+    on. **Returns:** whether the star points changed (the padded arrays must be rebuilt)."""
+    problems, changed = net.fold_check(x)
+    if problems:
+        f, problem = problems[0]
+        more = f" and {len(problems) - 1} more" if len(problems) > 1 else ""
+        detail = f"({net.face_name(f)}{more} {problem} at t = {t:.6g})"
+        if mode == "fail":
+            st.fail(RESULTS.invalid_tissue, detail)
+        elif st.status == OK:
+            st.status = failure_status(RESULTS.invalid_tissue, detail)
+    return changed
 
 
 def final_outcome(st: OutcomeState, ratio: float, t: float, closure_ratio: float):

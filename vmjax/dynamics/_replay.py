@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import diffrax
 import equinox as eqx
 import jax
@@ -9,12 +11,17 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._domains import ArgumentError, check
 from ..physics import Params
 from ..topology import TOPOLOGY_FIELDS, Topology, t1_positions, wound_cycle
 from ._result import SimResult
 from ._segment import observables, vector_field
 
-__all__ = ["replay", "ReplayResult"]
+__all__ = ["replay", "ReplayResult", "ReplayWarning"]
+
+
+class ReplayWarning(UserWarning):
+    """A replay asked for something the recorded run cannot give (times after its end)."""
 
 
 class ReplayResult(eqx.Module):
@@ -65,15 +72,33 @@ def replay(
 
     **Returns:** a `ReplayResult`.
     """
+    if not isinstance(result, SimResult):
+        raise ValueError(f"result must be a vmjax.SimResult, got {type(result).__name__}")
+    max_steps = check("max_steps", max_steps)
     cfg = result.config
     solver, controller = result.solver
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
     dtype = jnp.float64 if cfg["dtype"] == "float64" else jnp.float32
     x0 = result.initial.vertices if vertices is None else vertices
+    if np.shape(x0) != result.initial.vertices.shape:
+        raise ArgumentError(
+            "vertices", f"shape {np.shape(x0)}", f"must have shape {result.initial.vertices.shape}"
+        )
     y0 = jnp.asarray(x0, dtype=dtype).T
+    t_end = float(result.schedule[-1].t1) if result.schedule else 0.0
+    if ts is not None and not isinstance(ts, jax.core.Tracer):
+        t_np = np.asarray(ts, dtype=np.float64).reshape(-1)
+        if t_np.size == 0 or not np.all(np.isfinite(t_np)) or np.any(t_np < 0):
+            raise ArgumentError("ts", "the times given", "must be finite, >= 0 and not empty")
+        if result.outcome in ("closed", "open") and t_np.max() > t_end * (1 + 1e-9) + 1e-12:
+            warnings.warn(
+                f"replay: times after the run's end (t = {t_end:.4g}, where it {result.outcome}) "
+                "hold its final value, not a continuation of the dynamics",
+                ReplayWarning,
+                stacklevel=2,
+            )
     ts = jnp.asarray(result.t if ts is None else ts, dtype=dtype)
     plan = _plan(result)
-    t_end = float(result.schedule[-1].t1) if result.schedule else 0.0
     static = _Static(
         solver,
         controller,

@@ -13,7 +13,15 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from .._results import RESULTS
-from ..physics import Params, batched_forces, energy_xy, min_edge_length2, wound_measures
+from ..physics import (
+    Params,
+    batched_forces,
+    batched_star_margin,
+    energy_xy,
+    min_edge_length2,
+    star_margin,
+    wound_measures,
+)
 from ..topology import Topology
 
 __all__ = ["vector_field", "SegmentConfig", "segment_impl", "segment", "observables"]
@@ -52,6 +60,8 @@ class SegmentConfig(eqx.Module):
     use_t1: bool
     watch_wound: bool
     n_snapshots: int
+    # Stop when a face's star margin reaches zero (the host then checks it for a fold).
+    watch_folds: bool = True
     # Forces through `vmjax.physics.batched_forces` (fast under `vmap`; used by `sweep`), and
     # whether to save the energy (a full energy evaluation per saved point).
     batched: bool = False
@@ -76,7 +86,7 @@ def segment_impl(
 
     **Returns:** a dict with the final time and state, the saved observables at
     `clip(ts_save, t0, t1)` (wound area, perimeter, energy; `inf` after an early stop), the
-    snapshots, the event mask `(t1, closed, opened)`, the result (a `vmjax.RESULTS` item) with
+    snapshots, the event mask `(t1, closed, opened, fold)`, the result (a `vmjax.RESULTS` item) with
     `ok` (finished or stopped by an event) and `budget` (stopped by the step limit), and the
     number of steps.
     """
@@ -141,9 +151,11 @@ def _stop_conditions(cfg: SegmentConfig, close_level, open_level, m_scale, l_min
                 d = y[:, e[:, 1]] - y[:, e[:, 0]]
                 l2min = jnp.min(jnp.where(args[0].t1_ok, d[0] * d[0] + d[1] * d[1], jnp.inf))
             out.append((l2min - l_min * l_min) / (l_min * l_min))
+        if cfg.watch_folds:
+            out.append((batched_star_margin if cfg.batched else star_margin)(y, args[0]))
         return out
 
-    if not (cfg.watch_wound or cfg.use_t1):
+    if not (cfg.watch_wound or cfg.use_t1 or cfg.watch_folds):
         return margins, None
 
     # One real-valued condition, the smallest margin: closure, opening and the shortest
@@ -166,12 +178,13 @@ def _stop_conditions(cfg: SegmentConfig, close_level, open_level, m_scale, l_min
 
 
 def _stop_mask(cfg: SegmentConfig, result, mg, dtype):
-    """Which condition stopped the segment, `(t1, closed, opened)`, from the final margins."""
+    """Which condition stopped the segment, `(t1, closed, opened, fold)`, from the final
+    margins."""
     # Relative tolerance with which the condition that stopped a segment is recognised (the
     # bisection leaves a margin of ~1e-10 in float64, ~1e-5 in float32).
     hit_tol = 1e-6 if dtype == jnp.float64 else 1e-3
     stopped = result == diffrax.RESULTS.event_occurred
-    full_mask = [jnp.array(False)] * 3
+    full_mask = [jnp.array(False)] * 4
     j = 0
     if cfg.watch_wound:
         full_mask[1] = stopped & (mg[0] <= hit_tol)
@@ -179,6 +192,10 @@ def _stop_mask(cfg: SegmentConfig, result, mg, dtype):
         j = 2
     if cfg.use_t1:
         full_mask[0] = stopped & (mg[j] <= hit_tol) & ~full_mask[1] & ~full_mask[2]
+        j += 1
+    if cfg.watch_folds:
+        earlier = full_mask[0] | full_mask[1] | full_mask[2]
+        full_mask[3] = stopped & (mg[j] <= hit_tol) & ~earlier
     return jnp.stack(full_mask)
 
 

@@ -8,15 +8,17 @@ from typing import Any, Literal
 import jax
 import numpy as np
 
-from .._results import RESULTS, SimulationError
+from .._domains import ArgumentError, check, check_params, warn_if_long
+from .._results import RESULTS, SimulationError, failure_status
 from .._util import progress_bar
 from ..mesh import Tissue
 from ..physics import Params, check_per_cell, energy
-from ..topology import Network, Topology, TopologyError, remodel
+from ..topology import Network, Topology, TopologyError, polygon_problem, remodel
 from ._options import L_MIN_REFERENCE, L_NEW_REFERENCE, RunOptions
-from ._outcome import OutcomeState, after_segment, final_outcome
+from ._outcome import OutcomeState, after_segment, check_folds, final_outcome
 from ._result import ScheduleEntry, SimResult
 from ._segment import SegmentConfig, segment
+from ._stiffness import stiffness_bounds, stiffness_check
 
 __all__ = ["simulate", "relax"]
 
@@ -44,6 +46,8 @@ def simulate(
     max_segments: int = 10_000,
     dtype: Literal["float64", "float32"] = "float64",
     progress: bool = False,
+    allow_unphysical: bool = False,
+    invalid_tissue: Literal["fail", "continue", "ignore"] = "fail",
 ) -> SimResult:
     """Simulate the overdamped vertex model `dr/dt = -dF/dr` (Eq. 4) from `tissue` to `t_max`.
 
@@ -113,14 +117,20 @@ def simulate(
         measure=measure,
         max_steps=max_steps,
         dtype=dtype,
+        allow_unphysical=allow_unphysical,
+        invalid_tissue=invalid_tissue,
     )
     check_per_cell(params, tissue.n_cells)
     grid = opts.save_grid(10_000_000) if save_ts is None else _check_save_ts(save_ts, opts.t_max)
     snap = np.asarray(sorted(snapshot_times), dtype=np.float64).reshape(-1)
     if snap.size and (snap[0] < 0 or snap[-1] > opts.t_max):
         raise ValueError("snapshot_times must lie in [0, t_max]")
-    run = _Run(tissue, params, opts, grid, snap, bool(stop_on_outcome), int(max_segments))
+    check_params(params, opts.allow_unphysical)
+    max_segments = check("max_segments", max_segments)
+    warn_if_long(opts.expected_steps() * opts.step_cost(tissue.n_vertices), "this run")
+    run = _Run(tissue, params, opts, grid, snap, bool(stop_on_outcome), max_segments)
     run.initial_remodel()
+    run.precheck()
     bar = progress_bar(progress, total=opts.t_max, unit="tau", desc="simulate", leave=False)
     try:
         while not run.done:
@@ -170,6 +180,7 @@ class _Run:
             use_t1=opts.t1,
             watch_wound=bool(watch),
             n_snapshots=int(snap.size),
+            watch_folds=opts.watch_folds,
         )
         self.jparams = params.astype(np_dtype)
         # numpy inputs: the jitted call transfers them itself (fewer host dispatches per
@@ -205,7 +216,35 @@ class _Run:
 
     def initial_remodel(self) -> None:
         """Exchange the edges already below l_min at t = 0 (common in raw Voronoi networks),
-        which would never cross the threshold, as a zero-length segment of the schedule."""
+        which would never cross the threshold, as a zero-length segment of the schedule; then
+        start the fold watch (every face's star margin positive)."""
+        self._remodel_at_start()
+        if self.opts.watch_folds:
+            problems, _ = self.net.fold_check(self.x)
+            if problems:
+                f, problem = problems[0]
+                raise ValueError(
+                    f"the initial network is invalid: {self.net.face_name(f)} is {problem}"
+                )
+
+    def precheck(self) -> None:
+        """Fail fast where the stiffness at t = 0 says the run cannot succeed
+        (`vmjax.dynamics._stiffness`): an unstable fixed step is an argument error, a step
+        budget too small for an adaptive solver a failed run."""
+        if not (self.opts.fixed_step or self.opts.allow_unphysical):
+            return  # adaptive steps within the physical ranges: bounded, nothing to tell
+        found = stiffness_check(
+            stiffness_bounds(self.net.to_tissue(self.x)), self.params, self.opts
+        )
+        if found is None:
+            return
+        kind, text = found
+        if kind == "dt":
+            raise ArgumentError("dt", self.opts.dt, text, "use a smaller dt or an adaptive solver")
+        self.st.fail(RESULTS.stiff, text)
+        self.done = True
+
+    def _remodel_at_start(self) -> None:
         if not self.opts.t1:
             return
         arrays0, pre_ops = self.net.arrays(self.opts.np_dtype), []
@@ -265,10 +304,25 @@ class _Run:
             sel = ((self.snap >= t) if self.first else (self.snap > t)) & (self.snap <= t_end)
             for ts_, xs in zip(self.snap[sel], sn[sel]):
                 self.snapshots.append((float(ts_), self.net.to_tissue(xs.T)))
+                self._check_unwatched(xs.T, float(ts_))
         # A zero-length first segment (a T1 due at t = 0) saves nothing: keep t = 0 for the next.
         self.first = self.first and not t_end > t
         self.obs_end = np.asarray(out["obs_end"], dtype=np.float64)
         self.n_steps += int(out["n_steps"])
+
+    def _check_unwatched(self, x, t: float) -> None:
+        """A snapshot between checks: the watched faces are valid there (their margins stayed
+        positive); the few unwatched ones are checked exactly."""
+        if not self.opts.watch_folds or not self.net.unwatched:
+            return
+        for f in sorted(self.net.unwatched):
+            problem = polygon_problem(x[self.net.faces[f]])
+            if problem is not None and self.st.status == "ok":
+                detail = f"({self.net.face_name(f)} {problem} at t = {t:.6g})"
+                if self.opts.invalid_tissue == "fail":
+                    self.st.fail(RESULTS.invalid_tissue, detail)
+                else:
+                    self.st.status = failure_status(RESULTS.invalid_tissue, detail)
 
     def act(self, out: dict) -> None:
         """Act on what stopped the segment (failure, outcome, T1s) and decide whether to go on."""
@@ -299,6 +353,8 @@ class _Run:
             self.stop_on_outcome,
         )
         self.schedule.append(ScheduleEntry(*entry, tuple(self.ops)))
+        if opts.watch_folds and st.outcome != "failed":
+            check_folds(st, self.net, self.x, t_end, opts.invalid_tissue)
         if st.outcome is not None and (self.stop_on_outcome or st.outcome == "failed"):
             self.done = True
         elif t_end >= opts.t_max * (1 - 1e-12):
@@ -317,7 +373,7 @@ class _Run:
                 rec.pop()
         if not self.rec_t or self.rec_t[-1] < t - 1e-12:
             obs_end = self.obs_end
-            if self.ops:  # the topology changed after the segment's last observation
+            if self.ops or obs_end is None:  # a topology change after the last observation
                 e_end = (
                     float(energy(self.x, final, self.params))
                     if self.st.outcome != "failed"

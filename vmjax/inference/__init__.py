@@ -1,4 +1,24 @@
-"""Inference: fitting the model's parameters to observed wound curves, and sensitivities.
+"""Inference: exact derivatives of a simulated run, for fits and sensitivities.
 
-(Empty for now: `fit` and `sensitivity`, with exact event-time derivatives of a run, go here.)
+- `record(result)` -> `RecordedRun`: a `SimResult`'s schedule of segments and topology changes
+  as padded arrays (a PyTree: usable as optimistix `args`; runs in one capacity bucket share a
+  compilation);
+- `exact_replay(recorded, params, ts, vertices=..., mode=...)` -> `ExactReplay`: the run
+  re-integrated with every T1, collapse and closure time located as the root of its condition
+  (`diffrax.Event`), so that `jax.jacfwd` (`mode="forward"`) or `jax.grad` (`mode="reverse"`)
+  of its wound area and perimeter samples, closure time, event times and final vertices is the
+  derivative of `vmjax.simulate`, event shifts included; `valid` (with the `INVALID` bits of
+  `reason`) says whether the recorded schedule still holds;
+- `margins`: the conditions it watches.
+
+`docs/inference.md` gives the maths, the checks against finite differences of `simulate` and the
+tolerance advice.
 """
+
+from ._exact import INVALID as INVALID
+from ._exact import ExactReplay as ExactReplay
+from ._exact import exact_replay as exact_replay
+from ._exact import margins as margins
+from ._schedule import RecordedRun as RecordedRun
+from ._schedule import bucket as bucket
+from ._schedule import record as record

@@ -7,7 +7,8 @@ from typing import Literal
 
 import numpy as np
 
-from ._tissue import MalformedNetworkError, Tissue, polygon_area
+from .._domains import check, require_memory, warn_if_long
+from ._tissue import MalformedNetworkError, Tissue, boundary_vertices, polygon_area
 
 __all__ = ["hexagonal_tissue", "voronoi_tissue", "make_wound"]
 
@@ -58,8 +59,11 @@ def hexagonal_tissue(rows: int = 15, cols: int = 15) -> Tissue:
 
     **Returns:** a `Tissue` without a wound (use `make_wound`).
     """
-    if int(rows) != rows or int(cols) != cols or rows < 1 or cols < 1:
-        raise ValueError(f"rows and cols must be positive integers, got rows={rows}, cols={cols}")
+    rows, cols = check("rows", rows), check("cols", cols)
+    n = rows * cols
+    # Measured: about 3 KiB and 0.1 ms per cell (Python faces, validation).
+    require_memory(4096 * n, f"a {rows} x {cols} network ({n} cells)", "rows", rows)
+    warn_if_long(1e-4 * n, f"building a {rows} x {cols} network")
     s = HEX_SIDE
     w = math.sqrt(3.0) * s
     angles = np.deg2rad(30.0 + 60.0 * np.arange(6))
@@ -131,12 +135,14 @@ def voronoi_tissue(
 
     **Returns:** a validated `Tissue` with 3-valent interior vertices and no wound.
     """
-    if int(n_cells) != n_cells or n_cells < 4:
-        raise ValueError(f"n_cells must be an integer >= 4, got {n_cells}")
-    if int(lloyd_iterations) != lloyd_iterations or lloyd_iterations < 0:
-        raise ValueError(f"lloyd_iterations must be an integer >= 0, got {lloyd_iterations}")
-    if preferred_area not in ("mean", "own"):
-        raise ValueError(f"preferred_area must be 'mean' or 'own', got {preferred_area!r}")
+    n_cells = check("n_cells", n_cells)
+    lloyd_iterations = check("lloyd_iterations", lloyd_iterations)
+    preferred_area = check("preferred_area", preferred_area)
+    seed = check("seed", seed)
+    # Measured: about 13 KiB per cell (scipy's Voronoi of the mirrored seeds) and 0.2 ms per
+    # cell and Voronoi diagram (one per Lloyd step).
+    require_memory(16384 * n_cells, f"a Voronoi network of {n_cells} cells", "n_cells", n_cells)
+    warn_if_long(2e-4 * n_cells * (lloyd_iterations + 2), f"drawing {n_cells} Voronoi cells")
     n = int(n_cells)
     L = math.sqrt(n)
     rng = np.random.default_rng(seed)
@@ -199,55 +205,111 @@ def _three_valent(cells) -> bool:
     return max(count.values()) <= 3
 
 
-def make_wound(tissue: Tissue, n_cells: int = 1) -> Tissue:
-    """Remove the compact cluster of `n_cells` cells nearest the tissue's centre.
+def make_wound(
+    tissue: Tissue,
+    n_cells: int | None = None,
+    *,
+    cells=None,
+    labels=None,
+    at=None,
+) -> Tissue:
+    """Remove a compact cluster of cells: the wound.
 
-    The cluster grows from the cell whose centroid is nearest the centre of the network's
-    bounding box, adding at each step the neighbouring cell (sharing an edge with the cluster)
-    nearest that centre. The removed cells become one face, the wound, bounded by a
-    counter-clockwise polygon; vertices interior to the cluster are deleted and the rest renumbered.
+    By default the cluster of `n_cells` cells nearest the tissue's centre: it grows from the
+    cell whose centroid is nearest the centre of the network's bounding box, adding at each step
+    the neighbouring cell (sharing an edge with the cluster) nearest that centre. With `at` it
+    grows the same way from the cell under the point `at`; with `cells` or `labels` the cluster
+    is given. The removed cells become one face, the wound, bounded by a counter-clockwise
+    polygon; vertices interior to the cluster are deleted and the rest renumbered.
 
     **Arguments:**
 
     - `tissue`: a network without a wound.
-    - `n_cells`: N_W, the number of cells to remove (1 <= N_W < number of cells).
+    - `n_cells`: N_W, the number of cells to remove (1 <= N_W < number of cells; default 1).
+      With `at`: the cell under the point and its N_W - 1 nearest neighbours.
+    - `cells`: the indices of the cells to remove (`tissue.cells[k]`), instead of a cluster.
+    - `labels`: the image label ids of the cells to remove, for a tissue imported from an image
+      (`from_label_image`, which keeps each cell's label in `tissue.metadata["labels"]`).
+    - `at`: an `(x, y)` point in the tissue's coordinates (units of sqrt(A0)); the cluster
+      starts at the cell that contains it.
 
-    **Returns:** the wounded `Tissue` (`n_wound_cells = N_W`).
+    **Returns:** the wounded `Tissue` (`n_wound_cells = N_W`). Its metadata is kept; the image
+    labels of the removed cells move from `"labels"` to `"wound_labels"`.
 
-    **Raises:** `ValueError` if the tissue already has a wound, if `n_cells` is out of range or if
-    the cluster would reach the outer boundary or enclose a cell.
+    **Raises:** `ValueError` if the tissue already has a wound, if `n_cells` is out of range, if
+    the cells or labels are unknown, not one cluster or disagree with `n_cells`, if `at` is in
+    no cell, or if the cluster would reach the outer boundary or enclose a cell.
     """
     if tissue.has_wound:
         raise ValueError("the tissue already has a wound")
+    if sum(x is not None for x in (cells, labels, at)) > 1:
+        raise ValueError("give at most one of cells, labels and at")
+    meta_labels = tissue.metadata.get("labels")
+    if labels is not None:
+        if meta_labels is None or len(meta_labels) != tissue.n_cells:
+            raise ValueError(
+                "labels= needs a tissue imported from an image (metadata 'labels'); "
+                "use cells= for cell indices"
+            )
+        index = {int(lab): k for k, lab in enumerate(meta_labels)}
+        wanted = _int_list(labels, "labels")
+        unknown = [lab for lab in wanted if lab not in index]
+        if unknown:
+            raise ValueError(
+                f"no cell has image label {unknown[0]} (it may have been dropped at the border "
+                "or as too small); the tissue's labels are in tissue.metadata['labels']"
+            )
+        cells = [index[lab] for lab in wanted]
+    if cells is not None:
+        cluster = _int_list(cells, "cells")
+        if len(set(cluster)) != len(cluster):
+            raise ValueError(f"cells lists a cell twice: {cluster}")
+        bad = [k for k in cluster if not 0 <= k < tissue.n_cells]
+        if bad:
+            raise ValueError(f"cell {bad[0]} does not exist (the tissue has {tissue.n_cells})")
+        if n_cells is not None and n_cells != len(cluster):
+            raise ValueError(f"n_cells={n_cells} but {len(cluster)} cells were given")
+        n_cells = len(cluster)
+    n_cells = 1 if n_cells is None else n_cells
     if int(n_cells) != n_cells or not 1 <= n_cells < tissue.n_cells:
         raise ValueError(
             f"n_cells (wound cells) must be an integer in [1, {tissue.n_cells - 1}], got {n_cells}"
         )
     n_cells = int(n_cells)
-    cent = tissue.centroids()
-    lo, hi = tissue.vertices.min(axis=0), tissue.vertices.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    dist = np.linalg.norm(cent - centre, axis=1)
-    # Cell adjacency through shared edges.
-    owner: dict[tuple[int, int], int] = {}
-    for k, c in enumerate(tissue.cells):
-        for a, b in zip(c, c[1:] + c[:1]):
-            owner[(a, b)] = k
-    nbrs: list[set[int]] = [set() for _ in tissue.cells]
-    for (a, b), k in owner.items():
-        j = owner.get((b, a))
-        if j is not None:
-            nbrs[k].add(j)
-    cluster = [int(np.argmin(dist))]
-    members = set(cluster)
-    while len(cluster) < n_cells:
-        frontier = set().union(*(nbrs[k] for k in cluster)) - members
-        if not frontier:
-            raise ValueError("the tissue is too small for a wound of this size")
-        # Ties are broken by index so that the wound is deterministic.
-        k = min(frontier, key=lambda j: (round(float(dist[j]), 9), j))
-        cluster.append(k)
-        members.add(k)
+    nbrs = _cell_neighbours(tissue)
+    if cells is None:
+        cent = tissue.centroids()
+        if at is None:
+            lo, hi = tissue.vertices.min(axis=0), tissue.vertices.max(axis=0)
+            centre = 0.5 * (lo + hi)
+            dist = np.linalg.norm(cent - centre, axis=1)
+            first = int(np.argmin(dist))
+        else:
+            centre = np.asarray(at, dtype=np.float64).reshape(-1)
+            if centre.shape != (2,) or not np.all(np.isfinite(centre)):
+                raise ValueError(f"at must be a finite point (x, y), got {at!r}")
+            dist = np.linalg.norm(cent - centre, axis=1)
+            first = cell_at(tissue, centre)
+        cluster = [first]
+        members = set(cluster)
+        while len(cluster) < n_cells:
+            frontier = set().union(*(nbrs[k] for k in cluster)) - members
+            if not frontier:
+                raise ValueError("the tissue is too small for a wound of this size")
+            # Ties are broken by index so that the wound is deterministic.
+            k = min(frontier, key=lambda j: (round(float(dist[j]), 9), j))
+            cluster.append(k)
+            members.add(k)
+    else:
+        members = set(cluster)
+        # The given cells must be one edge-connected cluster.
+        seen, todo = {cluster[0]}, [cluster[0]]
+        while todo:
+            for j in nbrs[todo.pop()] & members - seen:
+                seen.add(j)
+                todo.append(j)
+        if seen != members:
+            raise ValueError(f"the wound cells {cluster} are not one connected cluster")
     removed_edges = set()
     for k in cluster:
         c = tissue.cells[k]
@@ -269,6 +331,9 @@ def make_wound(tissue: Tissue, n_cells: int = 1) -> Tissue:
         raise ValueError("the wound cluster encloses cells or has holes; choose another size")
     if np.any(tissue.fixed[loop]):
         raise ValueError("the wound would reach the fixed outer boundary; use a larger tissue")
+    outer = boundary_vertices(tissue.cells, (), tissue.n_vertices)
+    if np.any(outer[loop]):
+        raise ValueError("the wound would reach the outer boundary; choose cells further inside")
     kept = [c for k, c in enumerate(tissue.cells) if k not in members]
     A0 = np.array([a for k, a in enumerate(tissue.A0) if k not in members])
     used = sorted({v for c in kept for v in c})
@@ -276,6 +341,12 @@ def make_wound(tissue: Tissue, n_cells: int = 1) -> Tissue:
     remap[used] = np.arange(len(used))
     new_cells = [[int(remap[v]) for v in c] for c in kept]
     wound = [int(remap[v]) for v in loop]
+    meta = tissue.metadata
+    if meta_labels is not None and len(meta_labels) == tissue.n_cells:
+        meta = meta.updated(
+            labels=[lab for k, lab in enumerate(meta_labels) if k not in members],
+            wound_labels=[meta_labels[k] for k in cluster],
+        )
     return Tissue.create(
         tissue.vertices[used],
         new_cells,
@@ -283,4 +354,51 @@ def make_wound(tissue: Tissue, n_cells: int = 1) -> Tissue:
         tissue.fixed[used],
         A0,
         n_wound_cells=n_cells,
+        metadata=meta,
     ).validate()
+
+
+def _int_list(x, what: str) -> list[int]:
+    try:
+        vals = [x] if np.ndim(x) == 0 else list(np.asarray(x).reshape(-1))
+        out = [int(v) for v in vals]
+        if any(float(v) != o for v, o in zip(vals, out)):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be integers, got {x!r}") from None
+    if not out:
+        raise ValueError(f"{what} is empty")
+    return out
+
+
+def _cell_neighbours(tissue: Tissue) -> list[set[int]]:
+    """Cell adjacency through shared edges."""
+    owner: dict[tuple[int, int], int] = {}
+    for k, c in enumerate(tissue.cells):
+        for a, b in zip(c, c[1:] + c[:1]):
+            owner[(a, b)] = k
+    nbrs: list[set[int]] = [set() for _ in tissue.cells]
+    for (a, b), k in owner.items():
+        j = owner.get((b, a))
+        if j is not None:
+            nbrs[k].add(j)
+    return nbrs
+
+
+def cell_at(tissue: Tissue, point: np.ndarray) -> int:
+    """Index of the cell containing `point` (even-odd ray casting), or a `ValueError`."""
+    px, py = float(point[0]), float(point[1])
+    for k, c in enumerate(tissue.cells):
+        xy = tissue.vertices[list(c)]
+        x0, y0 = xy[:, 0], xy[:, 1]
+        x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+        crosses = (y0 > py) != (y1 > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+        if np.count_nonzero(crosses & (px < xc)) % 2 == 1:
+            return k
+    lo, hi = tissue.vertices.min(axis=0), tissue.vertices.max(axis=0)
+    raise ValueError(
+        f"the point ({px:.4g}, {py:.4g}) is in no cell of the tissue, which spans "
+        f"x in [{lo[0]:.4g}, {hi[0]:.4g}], y in [{lo[1]:.4g}, {hi[1]:.4g}]"
+    )

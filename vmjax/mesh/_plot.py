@@ -24,13 +24,28 @@ def _colour(n: int) -> str:
     return SIDE_COLOURS["large"]
 
 
-def plot_tissue(tissue, ax=None, title: str | None = None, show_fixed: bool = True):
+def plot_tissue(
+    tissue,
+    ax=None,
+    title: str | None = None,
+    show_fixed: bool = True,
+    *,
+    image=None,
+    alpha: float | None = None,
+    show_labels: bool = False,
+):
     """Draw a `Tissue`: cells filled by number of sides, the wound red, fixed vertices marked.
 
     **Arguments:** the `tissue`; `ax`, the matplotlib `Axes` to draw on (a new figure's if
-    `None`); a `title`; `show_fixed` marks the fixed vertices.
+    `None`); a `title`; `show_fixed` marks the fixed vertices. For a tissue imported from an
+    image (`from_label_image`, `from_skeleton`): `image`, that image (an array) to draw the
+    network over, in the frame of the tissue's metadata; `show_labels` writes each cell's image
+    label at its centre. `alpha` is the opacity of the cells (default 1, or 0.45 over an image).
 
     **Returns:** the matplotlib `Axes`.
+
+    **Raises:** `ValueError` if `image` is given for a tissue without an image frame, or does
+    not have the shape it was imported from.
     """
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Patch
@@ -39,25 +54,51 @@ def plot_tissue(tissue, ax=None, title: str | None = None, show_fixed: bool = Tr
 
     ax = new_axes(ax, figsize=(6, 6), layout=None)
     x = tissue.vertices
+    if image is not None:
+        extent = _image_extent(tissue, image)
+        img = np.asarray(image)
+        ax.imshow(
+            img,
+            cmap="gray" if img.ndim == 2 else None,
+            extent=extent,
+            origin="upper",
+            interpolation="nearest",
+            zorder=0,
+        )
+    alpha = (0.45 if image is not None else 1.0) if alpha is None else float(alpha)
     polys = [x[list(c)] for c in tissue.cells]
     colours = [_colour(len(c)) for c in tissue.cells]
-    ax.add_collection(PolyCollection(polys, facecolors=colours, edgecolors="k", linewidths=0.5))
+    edge = "k" if image is None else "#ffd60a"
+    ax.add_collection(
+        PolyCollection(polys, facecolors=colours, edgecolors=edge, linewidths=0.5, alpha=alpha)
+    )
     if tissue.has_wound:
         ax.add_collection(
             PolyCollection(
                 [x[list(tissue.wound)]],
                 facecolors=SIDE_COLOURS["wound"],
-                edgecolors="k",
+                edgecolors=edge,
                 linewidths=0.8,
+                alpha=max(alpha, 0.7),
             )
         )
     if show_fixed:
         f = tissue.fixed & _used(tissue)
-        ax.plot(x[f, 0], x[f, 1], ".", color="0.3", ms=2)
-    lo, hi = x[_used(tissue)].min(axis=0), x[_used(tissue)].max(axis=0)
-    pad = 0.03 * (hi - lo).max()
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.plot(x[f, 0], x[f, 1], ".", color="0.3" if image is None else "w", ms=2)
+    if show_labels:
+        labels = tissue.metadata.get("labels")
+        if labels is None or len(labels) != tissue.n_cells:
+            raise ValueError("show_labels needs a tissue imported from an image (no labels)")
+        for lab, (cx, cy) in zip(labels, tissue.centroids()):
+            ax.text(cx, cy, str(lab), fontsize=4, ha="center", va="center", color="k")
+    if image is not None:
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+    else:
+        lo, hi = x[_used(tissue)].min(axis=0), x[_used(tissue)].max(axis=0)
+        pad = 0.03 * (hi - lo).max()
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal")
     ax.set_xlabel(r"$x\ /\ \sqrt{A_0}$")
     ax.set_ylabel(r"$y\ /\ \sqrt{A_0}$")
@@ -79,6 +120,25 @@ def plot_tissue(tissue, ax=None, title: str | None = None, show_fixed: bool = Tr
     if title:
         ax.set_title(title)
     return ax
+
+
+def _image_extent(tissue, image) -> tuple[float, float, float, float]:
+    """Where the image lies in the tissue's coordinates: (left, right, bottom, top)."""
+    meta = tissue.metadata
+    if "pixels_per_unit" not in meta or "image_shape" not in meta:
+        raise ValueError(
+            "this tissue was not imported from an image (no 'pixels_per_unit' and "
+            "'image_shape' in its metadata), so it cannot be drawn over one"
+        )
+    h, w = meta["image_shape"]
+    shape = np.shape(image)
+    if tuple(shape[:2]) != (h, w):
+        raise ValueError(
+            f"the image is {shape[1]} x {shape[0]} px but the tissue was imported from one of "
+            f"{w} x {h} px"
+        )
+    s = float(meta["pixels_per_unit"])
+    return (0.0, w / s, 0.0, h / s)
 
 
 def _used(tissue) -> np.ndarray:

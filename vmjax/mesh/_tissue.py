@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import equinox as eqx
 import numpy as np
 
-__all__ = ["Tissue", "load_tissue", "MalformedNetworkError"]
+__all__ = ["Tissue", "Metadata", "load_tissue", "MalformedNetworkError"]
 
 _FORMAT = "vmjax-tissue"
 _FORMAT_VERSION = 1
@@ -19,6 +20,10 @@ _FORMAT_VERSION = 1
 
 class MalformedNetworkError(ValueError):
     """A network violates one of the invariants checked by `Tissue.validate`."""
+
+
+def _as_metadata(x) -> Metadata:
+    return x if isinstance(x, Metadata) else Metadata(x)
 
 
 def polygon_area(xy: np.ndarray) -> float:
@@ -56,7 +61,7 @@ def _segments_intersect(p1, p2, q1, q2) -> bool:
     return False
 
 
-def _is_simple(xy: np.ndarray) -> bool:
+def polygon_is_simple(xy: np.ndarray) -> bool:
     """True if the closed polygon `xy` has no two non-adjacent edges that meet."""
     n = len(xy)
     if n < 4:
@@ -77,6 +82,79 @@ def _is_simple(xy: np.ndarray) -> bool:
     return True
 
 
+class Metadata(Mapping):
+    """An immutable, hashable mapping of JSON values: where a tissue came from.
+
+    A tissue imported from an image keeps its pixel size, its scale in pixels and the image
+    label of each cell here (see `docs/images.md`); generated tissues have none. It is a static
+    field of `Tissue`, so it must hash: the values are frozen into canonical JSON when it is made
+    and every lookup returns a fresh copy, so changing what it returns changes nothing.
+
+    **Arguments:** a mapping with string keys and JSON-serialisable values (or nothing).
+
+    **Raises:** `MalformedNetworkError` if a key is not a string or a value is not JSON.
+    """
+
+    __slots__ = ("_json", "_data")
+
+    def __init__(self, data: Mapping[str, Any] | None = None):
+        data = {} if data is None else dict(data)
+        for k in data:
+            if not isinstance(k, str):
+                raise MalformedNetworkError(f"metadata keys must be strings, got {k!r}")
+        try:
+            text = json.dumps(data, sort_keys=True, allow_nan=False, default=_json_default)
+        except (TypeError, ValueError) as e:
+            raise MalformedNetworkError(f"metadata must be JSON-serialisable: {e}") from None
+        object.__setattr__(self, "_json", text)
+        object.__setattr__(self, "_data", json.loads(text))
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Metadata is immutable; build a new one with Metadata({...})")
+
+    def __getitem__(self, key):
+        return copy.deepcopy(self._data[key])
+
+    def __iter__(self):
+        return iter(self._data)
+
+    def __len__(self):
+        return len(self._data)
+
+    def __hash__(self):
+        return hash(self._json)
+
+    def __eq__(self, other):
+        if isinstance(other, Metadata):
+            return self._json == other._json
+        if isinstance(other, Mapping):
+            return self._data == dict(other)
+        return NotImplemented
+
+    def __repr__(self):
+        return f"Metadata({self._json})"
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain (mutable, deep-copied) dict of the entries."""
+        return copy.deepcopy(self._data)
+
+    def updated(self, **entries) -> Metadata:
+        """A new `Metadata` with `entries` added or replaced."""
+        return Metadata({**self._data, **entries})
+
+
+def _json_default(x):
+    # numpy scalars and arrays are the usual non-JSON values: store them as plain numbers.
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"{type(x).__name__} is not JSON-serialisable")
+
+
+_NO_METADATA = Metadata()
+
+
 class Tissue(eqx.Module):
     """A planar polygonal network of cells with an optional wound face (host side, numpy).
 
@@ -92,6 +170,9 @@ class Tissue(eqx.Module):
     - `fixed`: `(V,)` bool array; fixed vertices do not move.
     - `A0`: `(C,)` float64 array, preferred area of each cell (the area unit is their mean).
     - `n_wound_cells`: number of cells that were removed to make the wound (0 if none).
+    - `metadata`: a `Metadata` mapping (JSON values) of where the network came from, e.g. the
+      pixel size and scale of an imported image (`from_label_image`); empty by default. It is
+      kept by `make_wound`, by `simulate`'s final tissue and snapshots, and in the JSON file.
 
     Vertices referenced by no face are allowed (they are left behind when a wound collapses) and
     take no part in the dynamics.
@@ -103,6 +184,7 @@ class Tissue(eqx.Module):
     fixed: np.ndarray
     A0: np.ndarray
     n_wound_cells: int = eqx.field(static=True, default=0)
+    metadata: Metadata = eqx.field(static=True, default=_NO_METADATA, converter=_as_metadata)
 
     def __check_init__(self):
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 2:
@@ -129,9 +211,10 @@ class Tissue(eqx.Module):
         fixed=None,
         A0=None,
         n_wound_cells: int = 0,
+        metadata: Mapping[str, Any] | None = None,
     ) -> Tissue:
-        """Build a tissue from plain arrays; `fixed` defaults to the outer-boundary vertices
-        and `A0` to the mean initial cell area."""
+        """Build a tissue from plain arrays; `fixed` defaults to the outer-boundary vertices,
+        `A0` to the mean initial cell area and `metadata` to none."""
         vertices = np.asarray(vertices, dtype=np.float64)
         cells_t = tuple(tuple(int(i) for i in c) for c in cells)
         wound_t = tuple(int(i) for i in wound) if wound is not None else ()
@@ -144,7 +227,9 @@ class Tissue(eqx.Module):
         A0 = np.asarray(A0, dtype=np.float64).reshape(-1)
         if A0.size == 1 and len(cells_t) != 1:
             A0 = np.full(len(cells_t), float(A0[0]))
-        return cls(vertices, cells_t, wound_t, fixed, A0, int(n_wound_cells))
+        return cls(
+            vertices, cells_t, wound_t, fixed, A0, int(n_wound_cells), _as_metadata(metadata)
+        )
 
     # ---------------------------------------------------------------- properties
     @property
@@ -190,13 +275,14 @@ class Tissue(eqx.Module):
             self.fixed,
             self.A0,
             self.n_wound_cells,
+            self.metadata,
         )
 
     # ---------------------------------------------------------------- I/O
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python/numpy form: `vertices` (V x 2 floats), `cells` (list of CCW
         vertex-index lists), `wound` (CCW vertex-index list, empty if none), `fixed`
-        (V booleans), `A0` (per cell), `n_wound_cells`."""
+        (V booleans), `A0` (per cell), `n_wound_cells`, `metadata` (a plain dict)."""
         return {
             "vertices": np.array(self.vertices, dtype=np.float64),
             "cells": [list(c) for c in self.cells],
@@ -204,6 +290,7 @@ class Tissue(eqx.Module):
             "fixed": np.array(self.fixed, dtype=bool),
             "A0": np.array(self.A0, dtype=np.float64),
             "n_wound_cells": int(self.n_wound_cells),
+            "metadata": self.metadata.to_dict(),
         }
 
     @classmethod
@@ -268,7 +355,11 @@ class Tissue(eqx.Module):
         nw = d.get("n_wound_cells", 0) or 0
         if not isinstance(nw, int | float) or int(nw) != nw or nw < 0:
             raise MalformedNetworkError(f"n_wound_cells must be a non-negative integer, got {nw!r}")
-        t = cls.create(vertices, cells, wound, fixed, A0, int(nw))
+        # Files written before tissues had metadata have no such key: they load with none.
+        meta = d.get("metadata") or {}
+        if not isinstance(meta, Mapping):
+            raise MalformedNetworkError(f"metadata must be a mapping, got {type(meta).__name__}")
+        t = cls.create(vertices, cells, wound, fixed, A0, int(nw), meta)
         if validate:
             t.validate()
         return t
@@ -285,6 +376,7 @@ class Tissue(eqx.Module):
             "fixed": d["fixed"].tolist(),
             "A0": d["A0"].tolist(),
             "n_wound_cells": d["n_wound_cells"],
+            "metadata": d["metadata"],
         }
         with open(path, "w") as f:
             json.dump(payload, f)
@@ -325,7 +417,7 @@ class Tissue(eqx.Module):
                     f"{name} is clockwise or degenerate (signed area {area:.3g}); "
                     "faces must be counter-clockwise with positive area"
                 )
-            if geometry and not _is_simple(xy):
+            if geometry and not polygon_is_simple(xy):
                 raise MalformedNetworkError(f"{name} is self-intersecting")
             for a, b in zip(f, f[1:] + f[:1]):
                 if (a, b) in directed:
@@ -399,11 +491,17 @@ def load_tissue(path: str | os.PathLike) -> Tissue:
     **Raises:** `OSError` if the file cannot be read; `MalformedNetworkError` (a `ValueError`)
     if it is not a vmjax network or the network is malformed.
     """
-    with open(path) as f:
-        try:
-            d = json.load(f)
-        except json.JSONDecodeError as e:
-            raise MalformedNetworkError(f"{path}: not a JSON network file ({e})") from None
+    with open(path, "rb") as f:
+        raw = f.read()
+    try:
+        d = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise MalformedNetworkError(
+            f"{path}: not a vmjax network file (binary data, not JSON text; an image is "
+            "imported with `vmjax network from-image`)"
+        ) from None
+    except json.JSONDecodeError as e:
+        raise MalformedNetworkError(f"{path}: not a JSON network file ({e})") from None
     if not isinstance(d, dict):
         raise MalformedNetworkError(f"{path}: not a vmjax network file")
     if d.get("format", _FORMAT) != _FORMAT:

@@ -3,6 +3,7 @@
 - `Params` (gamma, p0, lambda_W, k; scalars or per cell), `check_per_cell`;
 - `energy` (Eq. 3) and `forces` (its `jax.grad`), with the kernels they are built from:
   `energy_xy`, `energy_from_faces`, `face_sums`, `face_geometry`, `wound_measures`;
+- `star_margin`: how far every face is from folding (the events watch it);
 - batched forces for many networks at once (`batched_forces`, with the `shared_forces` and
   `flat_forces` layouts) and `min_edge_length2`, used by the sweeps' vmapped solves.
 
@@ -10,6 +11,7 @@ Nothing here knows an integrator: the dynamics (`vmjax.dynamics`) calls these.
 """
 
 from ._batch import batched_forces as batched_forces
+from ._batch import batched_star_margin as batched_star_margin
 from ._batch import flat_forces as flat_forces
 from ._batch import min_edge_length2 as min_edge_length2
 from ._batch import shared_forces as shared_forces
@@ -19,6 +21,8 @@ from ._energy import energy_xy as energy_xy
 from ._energy import face_geometry as face_geometry
 from ._energy import face_sums as face_sums
 from ._energy import forces as forces
+from ._energy import star_margin as star_margin
+from ._energy import star_margins as star_margins
 from ._energy import wound_measures as wound_measures
 from ._params import Params as Params
 from ._params import check_per_cell as check_per_cell

@@ -18,10 +18,16 @@ import jax.numpy as jnp
 from jax.custom_batching import custom_vmap
 
 from ..topology import Topology
-from ._energy import energy_from_faces, energy_xy, face_sums
+from ._energy import energy_from_faces, energy_xy, face_sums, star_margin, star_margins
 from ._params import Params
 
-__all__ = ["batched_forces", "flat_forces", "shared_forces", "min_edge_length2"]
+__all__ = [
+    "batched_forces",
+    "flat_forces",
+    "shared_forces",
+    "min_edge_length2",
+    "batched_star_margin",
+]
 
 
 def _disjoint(y, edges):
@@ -148,3 +154,48 @@ def _min_edge2_vmap(axis_size, in_batched, y, edges, ok):
 def min_edge_length2(y, edges, ok):
     """Smallest squared length of the edges where `ok`; under `vmap`, as one disjoint network."""
     return _min_edge2_cv(y, edges, ok)
+
+
+@custom_vmap
+def _star_cv(y, topo):
+    return star_margin(y, topo)
+
+
+@_star_cv.def_vmap
+def _star_vmap(axis_size, in_batched, y, topo):
+    y = _bcast(axis_size, y, in_batched[0])
+    if not _any_batched(in_batched[1]):  # shared topology: batch on the last axis
+        xyb = jnp.transpose(y, (1, 2, 0))
+        m = star_margins(
+            xyb,
+            topo.edges,
+            topo.left,
+            topo.right,
+            topo.star_left,
+            topo.star_right,
+            topo.watch_left,
+            topo.watch_right,
+            topo.n_faces,
+        )
+        return jnp.min(m, axis=0), True
+    topo = _bcast(axis_size, topo, in_batched[1])
+    n_b, n_f = y.shape[0], topo.n_faces
+    xy, edges = _disjoint(y, topo.edges)
+    off_f = (jnp.arange(n_b, dtype=topo.left.dtype) * n_f)[:, None]
+    m = star_margins(
+        xy,
+        edges,
+        (topo.left + off_f).reshape(-1),
+        (topo.right + off_f).reshape(-1),
+        topo.star_left.reshape(-1),
+        topo.star_right.reshape(-1),
+        topo.watch_left.reshape(-1),
+        topo.watch_right.reshape(-1),
+        n_b * n_f,
+    )
+    return jnp.min(m.reshape(n_b, -1), axis=-1), True
+
+
+def batched_star_margin(y, topo: Topology):
+    """`star_margin` of `y` `(2, V)`; under `vmap`, one disjoint network or the batch last."""
+    return _star_cv(y, topo)

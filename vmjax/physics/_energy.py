@@ -18,6 +18,8 @@ __all__ = [
     "face_geometry",
     "face_sums",
     "wound_measures",
+    "star_margin",
+    "star_margins",
 ]
 
 
@@ -125,3 +127,57 @@ def wound_measures(xy: Float[Array, "2 V"], topo: Topology):
     d = b - a
     perim = jnp.sum(safe_sqrt(d[0] ** 2 + d[1] ** 2))
     return area, perim * topo.wound_scale
+
+
+def star_margins(xy, edges, left, right, star_left, star_right, watch_left, watch_right, n_faces):
+    """Per-edge star margins: for each unique edge, the smaller over its two faces of the
+    signed distance from the face's star point `s_f` to the edge's line, relative to the face's
+    size (`2 tri / (l sqrt(sum |tri|))` with `tri` the triangle `(s_f, start, end)`; `+inf`
+    where neither side is watched or the edge has no length).
+
+    `xy` is `(2, V)` or batch-last `(2, V, B)`; the result `(E,)` or `(E, B)`. A face that is
+    star-shaped about `s_f` (every margin positive) is simple and counter-clockwise, so a fold
+    can only follow the smallest margin's crossing zero (`vmjax.topology`'s fold watch).
+    """
+    seg = jax.ops.segment_sum
+    a = xy[:, edges[:, 0]]
+    b = xy[:, edges[:, 1]]
+    lift = (slice(None),) + (None,) * (xy.ndim - 2)  # per-edge values against a batch axis
+    coord = (None,) + lift  # ... and against the coordinate axis in front
+    s = seg(jnp.moveaxis(star_left[coord] * a, 0, 1), left, num_segments=n_faces) + seg(
+        jnp.moveaxis(star_right[coord] * b, 0, 1), right, num_segments=n_faces
+    )
+    s = jnp.moveaxis(s, 1, 0)  # (2, F, ...)
+    sl, sr = s[:, left], s[:, right]
+    tri_l = (a[0] - sl[0]) * (b[1] - sl[1]) - (a[1] - sl[1]) * (b[0] - sl[0])
+    tri_r = (b[0] - sr[0]) * (a[1] - sr[1]) - (b[1] - sr[1]) * (a[0] - sr[0])
+    total = seg(jnp.abs(tri_l), left, num_segments=n_faces) + seg(
+        jnp.abs(tri_r), right, num_segments=n_faces
+    )
+    # The distance of the star point to each edge's line, relative to the face's size: it does
+    # not vanish when an edge shrinks (only when the point reaches the line).
+    d = b - a
+    length = safe_sqrt(d[0] * d[0] + d[1] * d[1])
+    tiny = jnp.finfo(xy.dtype).tiny
+    ok = length > 0
+    den_l = jnp.maximum(length * safe_sqrt(total[left]), tiny)
+    den_r = jnp.maximum(length * safe_sqrt(total[right]), tiny)
+    m_l = jnp.where(watch_left[lift] & ok, tri_l / den_l, jnp.inf)
+    m_r = jnp.where(watch_right[lift] & ok, tri_r / den_r, jnp.inf)
+    return jnp.minimum(m_l, m_r)
+
+
+def star_margin(xy: Float[Array, "2 V"], topo: Topology):
+    """The smallest relative star margin over every watched face (`star_margins`)."""
+    m = star_margins(
+        xy,
+        topo.edges,
+        topo.left,
+        topo.right,
+        topo.star_left,
+        topo.star_right,
+        topo.watch_left,
+        topo.watch_right,
+        topo.n_faces,
+    )
+    return jnp.min(m, axis=0)

@@ -16,7 +16,7 @@ import jax
 import numpy as np
 
 from .._results import RESULTS, failure_status
-from ..dynamics import OutcomeState, RunOptions, after_segment
+from ..dynamics import OutcomeState, RunOptions, after_segment, check_folds
 from ..topology import TOPOLOGY_FIELDS, Capacity, Network, TopologyError, pad_to, remodel
 from ._grid import NamedTissue
 
@@ -86,6 +86,13 @@ def template(nt: NamedTissue, t1: bool, opts: RunOptions, caps: Capacity) -> dic
                 raise TopologyError("the wound is a triangle shorter than l_min at t = 0")
         except TopologyError as e:
             status = failure_status(RESULTS.topology_error, f"(initial network: {e})")
+    if opts.watch_folds and status is None:
+        problems, _ = net.fold_check(x)
+        if problems:
+            f, problem = problems[0]
+            status = failure_status(
+                RESULTS.invalid_tissue, f"(initial network: {net.face_name(f)} {problem})"
+            )
     fixed = np.array(tissue.fixed, dtype=bool)
     m = (tissue.wound_area(), tissue.wound_perimeter())
     return dict(
@@ -243,6 +250,11 @@ def advance(mem: Member, i: int, res: dict, t_grid: np.ndarray, opts: RunOptions
         mem.reload = True
         if mem.st.outcome is None:
             mem.last_ratio = mem.net.wound_measures(mem.x)[opts.k_measure] / mem.m0
+    if opts.watch_folds and mem.st.outcome != "failed" and (mask.any() or mem.net.unwatched):
+        # After an event (a fold margin at zero, or new faces after a T1): a changed star
+        # point gives this member a topology of its own.
+        if check_folds(mem.st, mem.net, mem.x, t_end, opts.invalid_tissue):
+            mem.reload = True
     # A round that ends on an event at its start time without a recognised condition would
     # repeat forever: count such rounds and give up after a few.
     mem.stalled = mem.stalled + 1 if (t_end <= t_start and not ops and not mask.any()) else 0

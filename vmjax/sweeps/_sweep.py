@@ -24,13 +24,13 @@ import jax
 import numpy as np
 
 from .. import theory
+from .._domains import check, require_memory, warn_if_long
 from .._util import progress_bar
 from ..dynamics import (
     L_MIN_REFERENCE,
     L_NEW_REFERENCE,
     RunOptions,
     SegmentConfig,
-    check_positive,
     final_outcome,
 )
 from ._files import SweepWriter, read_existing
@@ -69,6 +69,8 @@ def sweep(
     dtype: Literal["float64", "float32"] = "float64",
     process: tuple[int, int] | None = None,
     provenance: dict | None = None,
+    allow_unphysical: bool = False,
+    invalid_tissue: Literal["fail", "continue", "ignore"] = "fail",
 ) -> SweepResult:
     """Simulate every combination of a parameter grid with every tissue, batched.
 
@@ -134,9 +136,14 @@ def sweep(
         measure=measure,
         max_steps=max_steps,
         dtype=dtype,
+        allow_unphysical=allow_unphysical,
+        invalid_tissue=invalid_tissue,
         any_t1=any(r["t1"] for r in runs),
     )
-    steps_per_round = int(check_positive("steps_per_round", steps_per_round))
+    for name in ("gamma", "p0", "lambda_w"):
+        for v in sorted({r[name] for r in runs}):
+            check(name, v, unphysical=opts.allow_unphysical)
+    steps_per_round = check("steps_per_round", steps_per_round)
     if isinstance(opts.solver, diffrax.AbstractImplicitSolver):
         raise ValueError(
             f"sweep needs an explicit solver (its batched forces are forward-only), got "
@@ -168,6 +175,7 @@ def sweep(
     todo = [r for r in mine if r["run"] not in done_rows]
 
     n_slots = _n_slots(slots, len(devices), len(todo))
+    _resources(named, mine, todo, n_slots, len(devices), opts, len(t_grid))
     bar = _SweepBar(len(mine), len(mine) - len(todo), progress)
     for row in done_rows.values():
         bar.record(row["outcome"], update=False)
@@ -182,10 +190,21 @@ def sweep(
     return _result(done_rows, done_traces, t_grid, config, out)
 
 
+def _resources(named, mine, todo, n_slots, n_dev, opts: RunOptions, n_t: int) -> None:
+    """Refuse a sweep that cannot fit in memory; warn when it is expected to take very long."""
+    n_v = max(n.tissue.n_vertices for n in named)
+    # The traces (kept in memory and written), the rows, and per slot the solver's state,
+    # saves and padded topology (measured order of magnitude: 64 copies of the positions).
+    need = len(mine) * (n_t * 2 * 8 * 2 + 2048) + n_slots * n_v * 2 * 8 * 64
+    require_memory(need, f"a sweep of {len(mine)} runs ({n_t} records each)", "grid", len(mine))
+    seconds = len(todo) * opts.expected_steps() * opts.step_cost(n_v) / n_dev
+    warn_if_long(seconds, f"this sweep of {len(todo)} runs")
+
+
 def _n_slots(slots, n_dev: int, n_todo: int) -> int:
     """Runs integrated at once: 32 per device by default, at most the runs to do, rounded up
     to a multiple of the number of devices."""
-    n_slots = 32 * n_dev if slots is None else int(check_positive("slots", slots))
+    n_slots = 32 * n_dev if slots is None else check("slots", slots)
     n_slots = max(1, min(n_slots, n_todo))
     return int(math.ceil(n_slots / n_dev) * n_dev)
 
@@ -250,6 +269,8 @@ def _config(grid, named, runs, opts: RunOptions, steps_per_round, process, prove
         open_ratio=opts.open_ratio,
         measure=opts.measure,
         dtype=opts.dtype,
+        allow_unphysical=opts.allow_unphysical,
+        invalid_tissue=opts.invalid_tissue,
         process=list(process),
         provenance=provenance,
     )
@@ -296,6 +317,7 @@ class _Runner:
             n_snapshots=0,
             batched=True,
             save_energy=False,
+            watch_folds=opts.watch_folds,
         )
         np_dtype = opts.np_dtype
         n_t = len(t_grid)

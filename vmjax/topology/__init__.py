@@ -6,7 +6,9 @@
 - `Network`: the mutable host network between jitted segments, with `t1` (neighbour
   exchange) and `collapse_wound` (the wound's T2-like removal), `remodel` (every pending change
   at once), `t1_eligible` (the one rule for which edges may change) and `t1_positions`;
-  failures raise `TopologyError`.
+  failures raise `TopologyError`;
+- the fold watch: `Network.fold_check` with `face_margins`, `polygon_problem` and
+  `kernel_weights` (star points of the faces that the jitted events watch).
 """
 
 from ._arrays import TOPOLOGY_FIELDS as TOPOLOGY_FIELDS
@@ -17,6 +19,10 @@ from ._arrays import edge_table as edge_table
 from ._arrays import pad_to as pad_to
 from ._arrays import tissue_topology as tissue_topology
 from ._arrays import wound_cycle as wound_cycle
+from ._folds import STAR_TOL as STAR_TOL
+from ._folds import face_margins as face_margins
+from ._folds import kernel_weights as kernel_weights
+from ._folds import polygon_problem as polygon_problem
 from ._network import Network as Network
 from ._network import TopologyError as TopologyError
 from ._network import remodel as remodel

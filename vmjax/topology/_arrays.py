@@ -43,6 +43,10 @@ TOPOLOGY_FIELDS = (
     "mobile",
     "t1_ok",
     "wound",
+    "star_left",
+    "star_right",
+    "watch_left",
+    "watch_right",
 )
 
 
@@ -80,6 +84,9 @@ class Topology(eqx.Module):
     - `t1_ok`: `(E_cap,)` bool, edges on which a T1 (or the wound's collapse) is allowed.
     - `wound`: `(W_cap,)` int32 the wound's vertices in order, padded by repeating the first
       (zero-length edges and zero shoelace terms); all zeros when there is no wound.
+    - `star_left`, `star_right`: `(E_cap,)` the weight of the edge's start vertex (`a` for the
+      left face, `b` for the right) in its face's star point (`vmjax.physics.star_margin`).
+    - `watch_left`, `watch_right`: `(E_cap,)` bool, whether that face's star margin is watched.
     - `n_cells`: static number of cells C.
     """
 
@@ -92,6 +99,10 @@ class Topology(eqx.Module):
     mobile: Float[Array, " V"]
     t1_ok: Bool[Array, " E"]
     wound: Int[Array, " W"]
+    star_left: Float[Array, " E"]
+    star_right: Float[Array, " E"]
+    watch_left: Bool[Array, " E"]
+    watch_right: Bool[Array, " E"]
     n_cells: int = eqx.field(static=True)
 
     @property
@@ -163,12 +174,16 @@ def allocate(
     t1_ok_fn=None,
     capacity: Capacity | None = None,
     dtype=np.float64,
+    star: dict | None = None,
+    unwatched=frozenset(),
 ) -> dict[str, np.ndarray]:
     """Host-side construction of the padded arrays (numpy, vectorised) of a face list.
 
     `faces` holds the cells (indices `0 .. n_cells-1`) followed by the wound (possibly empty).
     `t1_ok_fn(arrays, face_sizes, vertex_faces, degree)`, if given, returns the T1-eligibility
-    mask of the `n_edges` edges from the arrays built so far.
+    mask of the `n_edges` edges from the arrays built so far. `star` maps a face to the weights
+    of its star point (one per vertex, in the face's order; default the vertex average), and
+    the faces in `unwatched` have no star margin (`vmjax.topology` fold watch).
 
     **Returns:** a dict with the `TOPOLOGY_FIELDS` and `n_edges` (the number of real edges).
 
@@ -198,6 +213,18 @@ def allocate(
     used = np.zeros(n_v, dtype=bool)
     used[a] = True
     A0 = np.asarray(A0, dtype=np.float64)
+    # Star-point weights per directed edge (its start vertex in its face), then per side.
+    w_dir = 1.0 / np.maximum(sizes, 1)[face] if face.size else np.zeros(0)
+    start = np.cumsum(sizes) - sizes
+    for f, w in (star or {}).items():
+        w_dir[start[f] : start[f] + sizes[f]] = w
+    watched = ~np.isin(face, np.fromiter(unwatched, dtype=np.int64, count=len(unwatched)))
+    star_left = np.zeros(e_cap, dtype=dtype)
+    star_right = np.zeros(e_cap, dtype=dtype)
+    watch_left = np.zeros(e_cap, dtype=bool)
+    watch_right = np.zeros(e_cap, dtype=bool)
+    star_left[inv[fwd]], star_right[inv[~fwd]] = w_dir[fwd], w_dir[~fwd]
+    watch_left[inv[fwd]], watch_right[inv[~fwd]] = watched[fwd], watched[~fwd]
     out = dict(
         edges=edges,
         left=left,
@@ -208,6 +235,10 @@ def allocate(
         mobile=(used & ~np.asarray(fixed, dtype=bool)).astype(dtype),
         t1_ok=np.zeros(e_cap, dtype=bool),
         wound=wound_cycle(wound, w_cap),
+        star_left=star_left,
+        star_right=star_right,
+        watch_left=watch_left,
+        watch_right=watch_right,
         n_edges=np.asarray(n_edges),
     )
     if t1_ok_fn is not None and n_edges:
@@ -250,6 +281,10 @@ def pad_to(arrays: dict, n_cells: int, capacity: Capacity) -> dict:
         mobile=pad(arrays["mobile"], capacity.vertices),
         t1_ok=arrays["t1_ok"],
         wound=arrays["wound"],
+        star_left=arrays["star_left"],
+        star_right=arrays["star_right"],
+        watch_left=arrays["watch_left"],
+        watch_right=arrays["watch_right"],
     )
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from .._util import safe_sqrt
 from ..mesh import Tissue
 from ._arrays import Capacity, allocate, edge_table
+from ._folds import STAR_TOL, face_margins, kernel_weights, polygon_problem
 
 __all__ = ["Network", "TopologyError", "t1_eligible", "t1_positions", "remodel"]
 
@@ -74,8 +75,13 @@ class Network:
         self.fixed = np.array(tissue.fixed, dtype=bool)
         self.A0 = np.array(tissue.A0, dtype=np.float64)
         self.n_wound_cells = tissue.n_wound_cells
+        self.metadata = tissue.metadata  # immutable; passed through to every rebuilt tissue
         self.capacity = Capacity() if capacity is None else capacity
         self._cache: dict = {}
+        # The fold watch (`fold_check`): faces with a star point of their own, as
+        # {face: (its vertices, weights)}, and faces no point makes star-shaped.
+        self.star: dict[int, tuple[tuple, np.ndarray]] = {}
+        self.unwatched: dict[int, tuple] = {}
 
     def copy(self) -> Network:
         """An independent copy (faces and fixed mask are not shared)."""
@@ -84,6 +90,8 @@ class Network:
         new.faces = [list(f) for f in self.faces]
         new.fixed = self.fixed.copy()
         new._cache = dict(self._cache)
+        new.star = dict(self.star)
+        new.unwatched = dict(self.unwatched)
         return new
 
     def set_capacity(self, capacity: Capacity) -> None:
@@ -122,6 +130,7 @@ class Network:
             self.fixed,
             self.A0,
             self.n_wound_cells,
+            self.metadata,
         )
 
     # -------------------------------------------------------------- topology arrays
@@ -134,8 +143,18 @@ class Network:
             return out
         if not self.capacity.fits_wound(len(self.wound)):
             self.capacity = self.capacity.grow_wound(len(self.wound))
+        star = {f: w for f, (verts, w) in self.star.items() if tuple(self.faces[f]) == verts}
+        unwatched = {f for f, verts in self.unwatched.items() if tuple(self.faces[f]) == verts}
         out = allocate(
-            self.faces, self.n_cells, self.fixed, self.A0, self._eligible, self.capacity, dtype
+            self.faces,
+            self.n_cells,
+            self.fixed,
+            self.A0,
+            self._eligible,
+            self.capacity,
+            dtype,
+            star=star,
+            unwatched=unwatched,
         )
         if self.capacity.edges is None or self.capacity.wound is None:
             self.capacity = self.capacity._replace(
@@ -164,6 +183,59 @@ class Network:
         lo, hi = min(a, b), max(a, b)
         hit = np.flatnonzero((e[:, 0] == lo) & (e[:, 1] == hi))
         return bool(hit.size and arr["t1_ok"][hit[0]])
+
+    # -------------------------------------------------------------- the fold watch
+    def face_name(self, f: int) -> str:
+        return f"cell {f}" if f < self.n_cells else "the wound"
+
+    def fold_check(self, x: np.ndarray) -> tuple[list[tuple[int, str]], bool]:
+        """Make every face's star margin positive, or say which faces are invalid.
+
+        A face whose margin (about its current star point) is at or below `STAR_TOL` is
+        checked exactly: if it is still a simple counter-clockwise polygon with a non-empty
+        kernel it gets a star point there; otherwise (it folded, turned clockwise, or is no
+        longer star-shaped about any point, the onset of a fold) it is returned as
+        `(face, problem)` and leaves the watch for good, to be checked exactly at every call
+        instead (so that a run may go on with it, and its dynamics does not depend on when the
+        checks happen). Changes invalidate the cached arrays.
+
+        **Returns:** `(problems, changed)`: the invalid faces (`[]` when the tissue is valid)
+        and whether the star points changed (the padded arrays must then be rebuilt).
+        """
+        margins = face_margins(x, self.arrays(), self.n_cells + 2)
+        suspects = {int(f) for f in np.flatnonzero(margins[: self.n_cells + 1] <= STAR_TOL)}
+        problems, changed = [], False
+        for f, verts in sorted(self.unwatched.items()):
+            # Out of the watch for good (the dynamics must not depend on when this is called):
+            # only checked, exactly.
+            if tuple(self.faces[f]) == verts:
+                problem = polygon_problem(x[self.faces[f]])
+                if problem is not None:
+                    problems.append((f, problem))
+                suspects.discard(f)
+        for f in sorted(suspects):
+            face = self.faces[f]
+            if len(face) < 3:
+                continue
+            xy = x[face]
+            problem = polygon_problem(xy)
+            w = kernel_weights(xy) if problem is None else None
+            if problem is None and w is None:
+                # Measured: every cell that lost its star shape folded within 0.02 tau_mu
+                # (`docs/simulate.md`, "Invalid tissues").
+                problem = "no longer star-shaped (the onset of a fold)"
+            key = tuple(face)
+            if problem is not None:
+                problems.append((f, problem))
+                changed |= self.unwatched.get(f) != key
+                self.unwatched[f] = key
+                self.star.pop(f, None)
+            else:
+                changed = True
+                self.star[f] = (key, w)
+        if changed:
+            self._cache.clear()
+        return problems, changed
 
     # -------------------------------------------------------------- operations
     def is_wound_collapse(self, a: int, b: int) -> bool:
