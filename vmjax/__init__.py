@@ -10,6 +10,8 @@ Public API (everything else is private), by stage:
 - dynamics (`vmjax.dynamics`): `simulate` -> `SimResult`, `relax`, `RunOptions`, `REFERENCE`,
   `replay` -> `ReplayResult` (differentiable);
 - sweeps (`vmjax.sweeps`): `sweep` -> `SweepResult`, `NamedTissue`, `load_sweep`;
+- inference (`vmjax.inference`): `fit` -> `FitResult` (from `load_data` / `FitData` curves),
+  `sensitivity` -> `Sensitivity` (exact derivatives, event shifts included);
 - `vmjax.analysis`: thresholds, fits and the paper's Figs. 4-6; `vmjax.theory`: the mean-field
   theory of the paper;
 - failures: `RESULTS` (the vocabulary of a run's `status`), `SimulationError`; inputs:
@@ -59,6 +61,12 @@ _EXPORTS = {
     "SweepResult": "sweeps",
     "NamedTissue": "sweeps",
     "load_sweep": "sweeps",
+    "fit": "inference",
+    "FitResult": "inference",
+    "FitData": "inference",
+    "load_data": "inference",
+    "sensitivity": "inference",
+    "Sensitivity": "inference",
     "RESULTS": "_results",
     "SimulationError": "_results",
     "ArgumentError": "_domains",
@@ -115,6 +123,12 @@ if TYPE_CHECKING:  # what the names are, for type checkers and IDEs
     from .dynamics import relax as relax
     from .dynamics import replay as replay
     from .dynamics import simulate as simulate
+    from .inference import FitData as FitData
+    from .inference import FitResult as FitResult
+    from .inference import Sensitivity as Sensitivity
+    from .inference import fit as fit
+    from .inference import load_data as load_data
+    from .inference import sensitivity as sensitivity
     from .mesh import MalformedNetworkError as MalformedNetworkError
     from .mesh import Tissue as Tissue
     from .mesh import from_label_image as from_label_image

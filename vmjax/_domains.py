@@ -188,6 +188,9 @@ DOMAINS: dict[str, Domain] = {
     "n_networks": Domain(_INT, 1, 10**4, why="Voronoi networks of a sweep"),
     "wound_cells": Domain(_INT, 0, 10**7, why="N_W, cells removed (0: none; < the tissue's)"),
     "preferred_area": Domain("choice", choices=("mean", "own"), why="A0 of a Voronoi network"),
+    # ---- fits (`vmjax.fit`)
+    "cell_area": Domain(_REAL, 0, 1e12, lo_open=True, why="mean cell area in the data's units^2"),
+    "n_starts": Domain(_INT, 1, 1000, why="restarts of a fit from perturbed starts"),
     # ---- the mean-field theory's command line (`vmjax theory ...`; its API checks the rest)
     "n_wound": Domain(_INT, 1, 10**7, why="N_W of the mean field"),
     "polygon": Domain(_INT, 3, 10**6, why="cells as regular N-gons"),

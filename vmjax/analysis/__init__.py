@@ -13,6 +13,7 @@ in numpy and matplotlib; see `docs/analysis.md`.
   (Fig. 4), `plot_perimeter_traces` (Fig. 5), `plot_threshold_fit` and `plot_closure_times`
   (Fig. 6), and `sweep_figures` writing all four -> `SweepFigures`;
 - `plot_perimeter`: the wound perimeter and area of one run (a `SimResult`);
+- `plot_fit` (a `FitResult`: data, fitted curve, residuals) and `plot_sensitivity`;
 - `select` picks rows (one group) of a table.
 """
 
@@ -23,6 +24,8 @@ from ._fits import ClosureTimeFit as ClosureTimeFit
 from ._fits import ThresholdFit as ThresholdFit
 from ._fits import fit_closure_times as fit_closure_times
 from ._fits import fit_threshold_line as fit_threshold_line
+from ._inference_figures import plot_fit as plot_fit
+from ._inference_figures import plot_sensitivity as plot_sensitivity
 from ._regime_figure import plot_regime_diagram as plot_regime_diagram
 from ._regime_figure import regime_points as regime_points
 from ._run_figure import plot_perimeter as plot_perimeter

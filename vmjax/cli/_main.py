@@ -17,7 +17,9 @@ import traceback
 
 from .. import __version__
 from ._common import EXIT_FAILED, EXIT_USAGE, Parser, flag
+from ._fit import add_fit_parser
 from ._network import add_network_parser
+from ._sensitivity import add_sensitivity_parser
 from ._simulate import add_simulate_parser
 from ._sweep import add_sweep_parser
 from ._theory import add_theory_parser
@@ -35,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate_parser(sub)
     add_sweep_parser(sub)
     add_theory_parser(sub)
+    add_fit_parser(sub)
+    add_sensitivity_parser(sub)
     add_network_parser(sub)
     return parser
 

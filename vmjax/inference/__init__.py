@@ -9,16 +9,31 @@
   of its wound area and perimeter samples, closure time, event times and final vertices is the
   derivative of `vmjax.simulate`, event shifts included; `valid` (with the `INVALID` bits of
   `reason`) says whether the recorded schedule still holds;
-- `margins`: the conditions it watches.
+- `margins`: the conditions it watches;
+- `fit(data, tissue, model="vertex"|"meanfield", fit=(...))` -> `FitResult`: gamma, p0,
+  lambda_W (and time and length scales) from observed curves (`load_data`, `FitData`), with
+  standard errors, correlations and an `Identifiability` report;
+- `sensitivity(tissue, params, t_max, wrt=(...))` -> `Sensitivity`: exact derivatives of the
+  closure time and of the wound perimeter and area.
 
 `docs/inference.md` gives the maths, the checks against finite differences of `simulate` and the
 tolerance advice.
 """
 
+from ._data import FitData as FitData
+from ._data import load_data as load_data
 from ._exact import INVALID as INVALID
 from ._exact import ExactReplay as ExactReplay
 from ._exact import exact_replay as exact_replay
 from ._exact import margins as margins
+from ._fit import FIT_PARAMETERS as FIT_PARAMETERS
+from ._fit import FitResult as FitResult
+from ._fit import fit as fit
+from ._identify import Identifiability as Identifiability
+from ._identify import identifiability as identifiability
 from ._schedule import RecordedRun as RecordedRun
 from ._schedule import bucket as bucket
 from ._schedule import record as record
+from ._sensitivity import SENSITIVITY_PARAMETERS as SENSITIVITY_PARAMETERS
+from ._sensitivity import Sensitivity as Sensitivity
+from ._sensitivity import sensitivity as sensitivity

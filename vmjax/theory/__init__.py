@@ -9,6 +9,7 @@ time; plus the figures of the energy landscape and of the regime diagram. See `d
 from ._closure import closure_time as closure_time
 from ._closure import closure_time_closed_form as closure_time_closed_form
 from ._closure import dimensional_time as dimensional_time
+from ._closure import wound_perimeter_curve as wound_perimeter_curve
 from ._meanfield import free_energy as free_energy
 from ._meanfield import free_energy_derivative as free_energy_derivative
 from ._meanfield import free_energy_second_derivative as free_energy_second_derivative

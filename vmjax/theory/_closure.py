@@ -277,3 +277,75 @@ def dimensional_time(tau: ArrayLike, *, phi_w: ArrayLike = 1.0) -> Float[Array, 
     phi_w = v.check_finite("phi_w", v.as_float("phi_w", phi_w))
     (phi_w,) = v.require((phi_w,), ("phi_w",), lambda f: f > 0, "`phi_w` must be positive")
     return tau * phi_w
+
+
+def _stop(t, y, args, **kwargs):
+    """Closed (p_W = 0), or opened so far that the tissue around it is nearly gone."""
+    del t, kwargs
+    theta = args
+    return jnp.minimum(y, 0.95 * theta[3] / theta[6] - y * y)
+
+
+def wound_perimeter_curve(
+    t: ArrayLike,
+    p0: ArrayLike,
+    lambda_w: ArrayLike,
+    *,
+    gamma: ArrayLike = GAMMA_DEFAULT,
+    n_cells: ArrayLike = N_CELLS_DEFAULT,
+    n_wound: ArrayLike = N_WOUND_DEFAULT,
+    rho: ArrayLike | None = None,
+    rho_w: ArrayLike | None = None,
+    phi_w: ArrayLike = 1.0,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_steps: int = 4096,
+) -> Float[Array, " n"]:
+    r"""The mean-field wound perimeter $p_W(t)$: Eq. 7/8 integrated from $p_W(0)$.
+
+    $\phi_W \, dp_W/dt = -dF/dp_W$ (Eq. 6-8) from $p_W(0) = \sqrt{N_W/\rho_W}$, with $t$ in
+    units of $\tau_\mu$ ($\tau = t/\phi_W$, Eq. 13). After closure $p_W = 0$; a wound that
+    opens is followed until $\rho_W p_W^2$ reaches 95% of $N_C$ (the tissue around it nearly
+    gone) and held there. Differentiable in every float argument (forward mode through
+    diffrax's `ForwardMode`, so `jax.jacfwd` and optimistix's Levenberg-Marquardt work), which
+    is what the mean-field fits of `vmjax.fit(model="meanfield")` use.
+
+    **Arguments:**
+
+    - `t`: `(n,)` non-decreasing times >= 0 (tau_mu).
+    - `p0`, `lambda_w`, `gamma`, `n_cells`, `n_wound`, `rho`, `rho_w`: scalars, as for
+        [`vmjax.theory.free_energy`][].
+    - `phi_w`: the wound's shape factor $\phi_W$ of $\tau_p = \phi_W \tau_\mu$ (> 0).
+    - `rtol`, `atol`, `max_steps`: of the Tsit5 solve.
+
+    **Returns:** $p_W$ at `t`, in units of $\sqrt{A_0}$ (the wound area is $\rho_W p_W^2$).
+    """
+    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
+    p0 = v.check_p0(p0)
+    lambda_w = v.check_lambda_w(lambda_w)
+    (phi_w,) = v.require(
+        (v.as_float("phi_w", phi_w),), ("phi_w",), lambda f: f > 0, "`phi_w` must be positive"
+    )
+    t = v.as_float("t", t).reshape(-1)
+    theta = jnp.stack([p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w])
+    tau = t / phi_w
+    p_init = jnp.sqrt(n_wound / rho_w)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_vector_field),
+        diffrax.Tsit5(),
+        t0=0.0,
+        t1=jnp.max(tau),
+        dt0=None,
+        y0=p_init,
+        args=theta,
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=tau), diffrax.SubSaveAt(t1=True)]),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+        event=diffrax.Event(_stop, root_finder=optx.Bisection(rtol=rtol, atol=atol, flip=True)),
+        max_steps=max_steps,
+        adjoint=diffrax.ForwardMode(),
+        throw=False,
+    )
+    # After the event diffrax fills the saves with inf: the state at the stop holds.
+    ys, end = sol.ys[0], sol.ys[1][-1]
+    held = jnp.where(jnp.isfinite(ys), ys, jnp.where(end <= 1e-9, 0.0, end))
+    return jnp.maximum(held, 0.0)
