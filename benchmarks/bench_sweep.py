@@ -1,7 +1,8 @@
-"""Time of the paper's Fig. 4a sweep (496 runs) with `vmjax.sweep`, compilation included, against
-a hand-written single-core numba explicit-Euler sweep of the same grid, in the same run.
+"""Time of the paper's Fig. 4a sweep (496 runs) with `vmjax.sweep` from a cold start, against a
+hand-written single-core numba explicit-Euler sweep of the same grid, in the same run; and
+where the time goes.
 
-    python benchmarks/bench_sweep.py [--repeat 2] [--devices 2]
+    python benchmarks/bench_sweep.py [--repeat 3] [--devices 2] [--voronoi]
         [--out benchmarks/results/sweep.json]
 
 Case (issue 4): 225-cell hexagonal tissue, N_W = 1, gamma = 1.429, p0 = 2.90..3.80 step 0.03,
@@ -9,13 +10,21 @@ lambda_W = 0..1.5 step 0.1 (31 x 16 = 496 runs), t_max = 10; vmjax with T1s on, 
 dt = 0.01 (its default for sweeps); numba with the same step and stopping rules (closed below
 1/64 of the initial area, open above 2x, else t_max) and no T1s.
 
-Each vmjax repetition is a fresh Python process, so its time includes tracing and compilation:
-`cold` with an empty persistent compilation cache, `warm` with the cache the cold run filled
-(what a user's second sweep costs; the child sets `EQX_ON_ERROR=nan` as `vmjax sweep` does, so
-that the compiled round has no host callback and can be cached). The process's `import vmjax`
-is timed apart. The numba sweep
-is timed after its JIT compilation (also reported), interleaved with the vmjax runs. Ratios are
-vmjax sweep time / numba sweep time of the same repetition.
+Each vmjax repetition is a fresh Python process (`cold`: an empty persistent compilation
+cache; `warm`: the cache the cold run filled, what a user's second sweep costs; the child sets
+`EQX_ON_ERROR=nan` as `vmjax sweep` does). The child times, apart: `import vmjax` (JAX's
+import), the first use of the sweep stage (`import vmjax.sweeps`: equinox, diffrax, the
+stages), and the `vmjax.sweep` call; "sweep" below is the stage import plus the call, and
+"process" adds `import vmjax`. Inside the call, `jax.monitoring` gives the tracing and lowering
+and the XLA compilation (or the cache's retrieval); `SweepResult.timing` the time inside the
+rounds (less those: the run) and on the host between them. After the sweep the cold child
+draws the four figures (`vmjax.analysis.sweep_figures`), as `vmjax sweep` does. The numba
+sweep is timed after its JIT compilation (also reported), before and after each repetition;
+ratios are against the mean of the two.
+
+`--voronoi` also times a sweep of 10 Voronoi networks (225 cells, 5 Lloyd iterations) x 9 p0
+(3.0..3.8) x 11 lambda_W (0..1), 990 runs with T1s, and the share of it spent on the host
+acting on the members' stops (T1s, folds, outcomes).
 """
 
 from __future__ import annotations
@@ -47,22 +56,65 @@ jax.config.update("jax_num_cpu_devices", int(sys.argv[1]))
 jax.config.update("jax_compilation_cache_dir", sys.argv[2])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+events = {}
+def _listen(name, seconds, **kw):
+    events[name] = events.get(name, 0.0) + seconds
+jax.monitoring.register_event_duration_secs_listener(_listen)
 import numpy as np
 import vmjax
-from vmjax.cli._sweep import parse_values
 t_import = time.perf_counter() - t0
+mode = sys.argv[5]
+from vmjax.cli._sweep import parse_values
 tissue = vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 1)
 grid = dict(gamma=[1.429], p0=parse_values("p0", sys.argv[3]),
             lambda_w=parse_values("lambda_w", sys.argv[4]))
 t1 = time.perf_counter()
+import vmjax.sweeps
+t_stages = time.perf_counter() - t1
+t1 = time.perf_counter()
 res = vmjax.sweep(tissue, grid, 10.0, t1=True)
-t_sweep = time.perf_counter() - t1
+t_call = time.perf_counter() - t1
+t_figures = None
+if mode == "cold":
+    import tempfile
+    from vmjax.analysis import sweep_figures
+    with tempfile.TemporaryDirectory() as d:
+        t1 = time.perf_counter()
+        fig = sweep_figures(res.table, res.t, res.perimeter, d)
+        t_figures = time.perf_counter() - t1
+        assert not fig.skipped, fig.skipped
 print(json.dumps(dict(
-    t_import=t_import, t_sweep=t_sweep, devices=len(jax.local_devices()),
+    t_import=t_import, t_stages=t_stages, t_call=t_call, t_sweep=t_stages + t_call,
+    t_figures=t_figures, events=events, timing=res.timing,
+    devices=len(jax.local_devices()),
     outcome=[str(o) for o in res.table["outcome"]],
     closure_time=[None if not np.isfinite(c) else float(c) for c in res.table["closure_time"]],
     n_t1=int(res.table["n_t1"].sum()), n_steps=int(res.table["n_steps"].sum()),
     p0=res.table["p0"].tolist(), lambda_w=res.table["lambda_w"].tolist())))
+"""
+
+_VORONOI = r"""
+import json, sys, time
+import jax
+jax.config.update("jax_num_cpu_devices", int(sys.argv[1]))
+import numpy as np
+import vmjax
+named = []
+for seed in range(10):
+    # 5 Lloyd iterations and the mean A0, as `vmjax sweep --network voronoi` makes them (not
+    # relaxed: the relaxation folds a cell of some of these networks).
+    t = vmjax.voronoi_tissue(225, seed, lloyd_iterations=5, preferred_area="mean")
+    named.append(vmjax.NamedTissue(f"voronoi-{seed}", vmjax.make_wound(t, 1), seed))
+grid = dict(gamma=[1.84], p0=list(np.round(np.arange(3.0, 3.81, 0.1), 2)),
+            lambda_w=list(np.round(np.arange(0.0, 1.01, 0.1), 2)))
+for rep in range(2):  # the first run compiles
+    t = time.perf_counter()
+    res = vmjax.sweep(named, grid, 10.0, t1=True)
+    wall = time.perf_counter() - t
+print(json.dumps(dict(
+    wall_s=wall, timing=res.timing,
+    n_runs=len(res), n_t1=int(res.table["n_t1"].sum()), n_steps=int(res.table["n_steps"].sum()),
+    outcomes=res.counts(), failed=int(np.sum(res.table["outcome"] == "failed")))))
 """
 
 
@@ -73,13 +125,13 @@ def _load_reference():
     return mod
 
 
-def _vmjax_run(devices, cache_dir):
+def _child(code, *args):
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
     env["EQX_ON_ERROR"] = "nan"  # as `vmjax sweep` sets it: the compiled round is cacheable
     t = time.perf_counter()
     out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(devices), cache_dir, P0, LAMBDA],
+        [sys.executable, "-c", code, *map(str, args)],
         capture_output=True,
         text=True,
         env=env,
@@ -93,10 +145,34 @@ def _vmjax_run(devices, cache_dir):
     return d
 
 
+def _breakdown(d) -> dict:
+    """Where a child's time went (seconds)."""
+    ev, timing = d["events"], d["timing"]
+    trace = ev.get("/jax/core/compile/jaxpr_trace_duration", 0.0) + ev.get(
+        "/jax/core/compile/jaxpr_to_mlir_module_duration", 0.0
+    )
+    compile_ = ev.get("/jax/core/compile/backend_compile_duration", 0.0)
+    cache = ev.get("/jax/compilation_cache/cache_retrieval_time_sec", 0.0)
+    return dict(
+        import_vmjax=d["t_import"],
+        import_stages=d["t_stages"],
+        trace=trace,
+        compile=compile_,
+        cache_retrieval=cache,
+        # The first round's call includes the tracing and compilation.
+        run=timing["rounds_s"] - trace - compile_ - cache,
+        host=timing["host_s"],
+        host_stops=timing["stops_s"],
+        rounds=timing["rounds"],
+        figures=d["t_figures"],
+    )
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--devices", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--voronoi", action="store_true", help="also time the 990-run Voronoi sweep")
     ap.add_argument("--out", default=str(HERE / "results" / "sweep.json"))
     args = ap.parse_args(argv)
 
@@ -116,8 +192,9 @@ def main(argv=None):
         return ref.euler_sweep(x0, *packed, gammas, P.ravel(), L.ravel(), 0.01, 1000, 1 / 64, 2.0)
 
     t = time.perf_counter()
-    numba_sweep()
+    nb = numba_sweep()
     numba_compile = time.perf_counter() - t
+    numba_steps = int(np.sum(nb[2]))
 
     reps = []
     for r in range(args.repeat):
@@ -125,17 +202,19 @@ def main(argv=None):
             t = time.perf_counter()
             nb = numba_sweep()
             t_numba = time.perf_counter() - t
-            cold = _vmjax_run(args.devices, cache)
-            warm = _vmjax_run(args.devices, cache)
+            runs = {m: _child(_CHILD, args.devices, cache, P0, LAMBDA, m) for m in ("cold", "warm")}
             t = time.perf_counter()
             numba_sweep()
             t_numba2 = time.perf_counter() - t
         t_nb = 0.5 * (t_numba + t_numba2)
-        reps.append(dict(numba_s=[t_numba, t_numba2], cold=cold, warm=warm, t_numba_mean=t_nb))
+        cold, warm = runs["cold"], runs["warm"]
+        reps.append(dict(numba_s=[t_numba, t_numba2], t_numba_mean=t_nb, **runs))
         print(
-            f"rep {r}: numba {t_numba:.2f}/{t_numba2:.2f} s | vmjax cold {cold['t_sweep']:.2f} s "
-            f"(x{cold['t_sweep'] / t_nb:.2f}), warm {warm['t_sweep']:.2f} s "
-            f"(x{warm['t_sweep'] / t_nb:.2f}); import {cold['t_import']:.2f} s",
+            f"rep {r}: numba {t_numba:.2f}/{t_numba2:.2f} s | vmjax sweep cold "
+            f"{cold['t_sweep']:.2f} s (x{cold['t_sweep'] / t_nb:.2f}; with import "
+            f"x{(cold['t_sweep'] + cold['t_import']) / t_nb:.2f}), warm {warm['t_sweep']:.2f} s "
+            f"(x{warm['t_sweep'] / t_nb:.2f}); figures {cold['t_figures']:.2f} s; "
+            f"load {os.getloadavg()[0]:.2f}",
             flush=True,
         )
 
@@ -153,43 +232,73 @@ def main(argv=None):
     agree = float(np.mean([a == b for a, b in zip(vm_out, nb_out)]))
     rel = np.abs(vm_ct[both] - nb_ct[both]) / nb_ct[both]
 
-    def med(key, sub="t_sweep"):
-        return statistics.median(r[key][sub] for r in reps)
+    def med(f):
+        return statistics.median(f(r) for r in reps)
 
-    ratio_cold = statistics.median(r["cold"]["t_sweep"] / r["t_numba_mean"] for r in reps)
-    ratio_warm = statistics.median(r["warm"]["t_sweep"] / r["t_numba_mean"] for r in reps)
+    def med_breakdown(kind):
+        rows = [_breakdown(r[kind]) for r in reps]
+        return {
+            k: statistics.median(row[k] for row in rows) for k in rows[0] if rows[0][k] is not None
+        }
+
+    numba_med = med(lambda r: r["t_numba_mean"])
+    run_cold = med_breakdown("cold")["run"]
+    steps = vm["n_steps"]
     result = dict(
         case="Fig. 4a grid: hex 225 cells, N_W=1, gamma=1.429, p0 2.90..3.80/0.03, "
         "lambda_W 0..1.5/0.1 (496 runs), t_max=10; vmjax T1 on, Euler dt=0.01",
         devices=args.devices,
         repeat=args.repeat,
         numba_compile_s=numba_compile,
-        numba_sweep_s_median=statistics.median(t for r in reps for t in r["numba_s"]),
-        vmjax_cold_sweep_s_median=med("cold"),
-        vmjax_warm_sweep_s_median=med("warm"),
-        vmjax_import_s_median=med("cold", "t_import"),
-        vmjax_cold_process_s_median=med("cold", "t_process"),
-        ratio_cold_median=ratio_cold,
-        ratio_warm_median=ratio_warm,
+        numba_sweep_s_median=numba_med,
+        vmjax_cold_sweep_s_median=med(lambda r: r["cold"]["t_sweep"]),
+        vmjax_cold_process_s_median=med(lambda r: r["cold"]["t_sweep"] + r["cold"]["t_import"]),
+        vmjax_warm_sweep_s_median=med(lambda r: r["warm"]["t_sweep"]),
+        vmjax_import_s_median=med(lambda r: r["cold"]["t_import"]),
+        ratio_cold_median=med(lambda r: r["cold"]["t_sweep"] / r["t_numba_mean"]),
+        ratio_cold_with_import_median=med(
+            lambda r: (r["cold"]["t_sweep"] + r["cold"]["t_import"]) / r["t_numba_mean"]
+        ),
+        ratio_warm_median=med(lambda r: r["warm"]["t_sweep"] / r["t_numba_mean"]),
+        ratio_run_median=med(lambda r: _breakdown(r["warm"])["run"] / r["t_numba_mean"]),
+        figures_s_median=med(lambda r: r["cold"]["t_figures"]),
         target_ratio=2.0,
+        breakdown_cold_median=med_breakdown("cold"),
+        breakdown_warm_median=med_breakdown("warm"),
+        run_us_per_member_step=run_cold / steps * 1e6,
+        numba_us_per_member_step=numba_med / numba_steps * 1e6,
         outcome_agreement_with_numba=agree,
         closure_time_rel_diff_max=float(rel.max()) if rel.size else None,
         vmjax_n_t1=vm["n_t1"],
-        vmjax_member_steps=vm["n_steps"],
+        vmjax_member_steps=steps,
+        numba_member_steps=numba_steps,
         repetitions=[
             dict(
                 numba_s=r["numba_s"],
-                cold_sweep_s=r["cold"]["t_sweep"],
-                warm_sweep_s=r["warm"]["t_sweep"],
-                import_s=r["cold"]["t_import"],
+                cold=_breakdown(r["cold"]) | dict(sweep=r["cold"]["t_sweep"]),
+                warm=_breakdown(r["warm"]) | dict(sweep=r["warm"]["t_sweep"]),
             )
             for r in reps
         ],
+        load_average=os.getloadavg(),
         machine=dict(
-            python=platform.python_version(), platform=platform.platform(), cpus=os.cpu_count()
+            python=platform.python_version(),
+            platform=platform.platform(),
+            cpus=os.cpu_count(),
+            jax=importlib.metadata.version("jax"),
         ),
         date=time.strftime("%Y-%m-%d %H:%M"),
     )
+    if args.voronoi:
+        v = _child(_VORONOI, args.devices)
+        v["host_stops_fraction"] = v["timing"]["stops_s"] / v["wall_s"]
+        v["host_fraction"] = v["timing"]["host_s"] / v["wall_s"]
+        result["voronoi"] = dict(
+            case="10 Voronoi networks (225 cells, 5 Lloyd iterations), N_W=1, gamma=1.84, "
+            "p0 3.0..3.8/0.1, lambda_W 0..1.0/0.1 (990 runs), t_max=10, T1 on, Euler dt=0.01",
+            **{k: v[k] for k in v if k != "t_process"},
+        )
+        print(json.dumps(result["voronoi"], indent=2), flush=True)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)
@@ -198,4 +307,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    import importlib.metadata
+
     main()

@@ -29,7 +29,8 @@ RANK = {
     "sweeps": 5,
     "inference": 5,
     "analysis": 6,
-    "cli": 7,
+    "reproduce": 7,
+    "cli": 8,
 }
 SHARED = {k for k, r in RANK.items() if r == 0}
 

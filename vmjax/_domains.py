@@ -191,11 +191,15 @@ DOMAINS: dict[str, Domain] = {
     # ---- fits (`vmjax.fit`)
     "cell_area": Domain(_REAL, 0, 1e12, lo_open=True, why="mean cell area in the data's units^2"),
     "n_starts": Domain(_INT, 1, 1000, why="restarts of a fit from perturbed starts"),
+    # ---- animations (`vmjax.analysis.animate`)
+    "frames": Domain(_INT, 2, 2000, why="frames of an animation"),
+    "fps": Domain(_REAL, 0, 100, lo_open=True, why="frames per second of an animation"),
+    "run": Domain(_INT, 0, 2**62, why="a run of a sweep (its `run` column)"),
     # ---- the mean-field theory's command line (`vmjax theory ...`; its API checks the rest)
     "n_wound": Domain(_INT, 1, 10**7, why="N_W of the mean field"),
     "polygon": Domain(_INT, 3, 10**6, why="cells as regular N-gons"),
     "phi_w": Domain(_REAL, 0, 1e6, lo_open=True, why="the wound's shape factor in tau_p"),
-    "x_max": Domain(_REAL, 0, 100, lo_open=True, why="half-width of the p_W / p_W(0) axis"),
+    "x_max": Domain(_REAL, 0, 100, lo_open=True, why="end of the p_W / p_W(0) axis (from 0)"),
     "lambda_max": Domain(_REAL, 0, 1e6, lo_open=True, why="end of the lambda_W axis"),
     "resolution": Domain(_INT, 2, 5000, why="grid points per axis of a diagram"),
     "dpi": Domain(_REAL, 0, 2400, lo_open=True, why="image resolution"),

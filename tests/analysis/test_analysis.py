@@ -324,6 +324,26 @@ def test_threshold_line_bad_input(args, match):
         va.fit_threshold_line(*args)
 
 
+def test_threshold_line_two_points_has_no_chi2_per_dof():
+    """Through two points the line fits exactly: chi^2/dof is undefined (NaN, not 0), the
+    figure says so, and relative errors (scaled by chi^2/dof) are refused."""
+    two = va.fit_threshold_line([3.2, 3.5], [0.85, 0.45], [0.05, 0.05])
+    assert two.dof == 0 and np.isnan(two.chi2_per_dof)
+    three = va.fit_threshold_line([3.2, 3.35, 3.5], [0.85, 0.6, 0.45], [0.05, 0.05, 0.05])
+    assert three.chi2_per_dof == pytest.approx(three.chi2 / 1) and three.chi2_per_dof > 0
+    with pytest.raises(ValueError, match="at least 3 points"):
+        va.fit_threshold_line([3.2, 3.5], [0.85, 0.45], [0.05, 0.05], absolute_sigma=False)
+    table = synthetic_sweep()[0]
+    th = va.closure_thresholds(table)
+    keep = np.isin(np.round(th["p0"], 2), [3.2, 3.5])
+    ax = va.plot_threshold_fit({k: v[keep] for k, v in th.items()}, theory=False)
+    (label,) = [t.get_text() for t in ax.get_legend().get_texts() if "fit" in t.get_text()]
+    assert "n/a (2 points, no degree of freedom)" in label and "0.00" not in label
+    ax = va.plot_threshold_fit(th, theory=False)
+    (label,) = [t.get_text() for t in ax.get_legend().get_texts() if "fit" in t.get_text()]
+    assert r"$\chi^2/\mathrm{dof} = " in label
+
+
 # ----------------------------------------------------------------------------------------------
 # Closure times.
 # ----------------------------------------------------------------------------------------------
@@ -457,6 +477,52 @@ def test_sweep_figures_skip_what_the_data_cannot_support(tmp_path):
         va.plot_regime_diagram(both)
 
 
+def test_sweep_figure_titles_name_the_network(tmp_path, monkeypatch):
+    """A sweep of a network passed without a name (`tissue-0`) is titled by its size, not by
+    the placeholder; "hex" reads "hexagonal"; `network=` overrides."""
+    from vmjax.analysis import _sweep_figures as sf
+
+    table, t, perim = synthetic_sweep(seed=3)
+
+    class Result:
+        pass
+
+    res = Result()
+    res.table = dict(table, tissue=np.array(["tissue-0"] * len(table["p0"])))
+    res.t, res.perimeter = t, perim
+    res.config = dict(tissues=[dict(name="tissue-0", seed=-1, n_cells=224, wound_cells=1)])
+    titles = {}
+    attempt = sf._FigureSet.attempt
+
+    def record(self, name, draw):
+        def drawn():
+            ax = draw()
+            titles[name] = ax.get_title()
+            return ax
+
+        attempt(self, name, drawn)
+
+    monkeypatch.setattr(sf._FigureSet, "attempt", record)
+    report = va.sweep_figures(res, out_dir=tmp_path / "py", dpi=40, theory=False)
+    _check_pngs(report, NAMES)
+    assert sorted(titles) == sorted(NAMES)
+    for title in titles.values():
+        assert title.startswith("225 cells, $N_W = 1$") and "tissue" not in title
+    va.sweep_figures(table, t, perim, out_dir=tmp_path / "hex", dpi=40, theory=False)
+    assert all(title.startswith("hexagonal, $N_W = 1$") for title in titles.values())
+    va.sweep_figures(res, out_dir=tmp_path / "own", dpi=40, theory=False, network="hex 15 x 15")
+    assert all(title.startswith("hex 15 x 15, $N_W") for title in titles.values())
+    several = dict(table, tissue=np.array(["voronoi-0", "voronoi-1"] * (len(table["p0"]) // 2)))
+    res.config = dict(
+        tissues=[dict(name=f"voronoi-{k}", n_cells=99, wound_cells=1) for k in (0, 1)]
+    )
+    res.table = several
+    assert sf.network_descriptions(res, several) == {"voronoi": "Voronoi, 2 networks of 100 cells"}
+    assert sf.network_descriptions(several, several) == {"voronoi": "Voronoi, 2 networks"}
+    ax = va.plot_regime_diagram(res.table | dict(tissue=np.array(["tissue-3"] * len(table["p0"]))))
+    assert ax.get_title().startswith("$N_W = 1$")
+
+
 def test_plot_functions_on_given_axes(tmp_path):
     from matplotlib.figure import Figure
 
@@ -473,6 +539,52 @@ def test_plot_functions_on_given_axes(tmp_path):
     assert (tmp_path / "all.png").stat().st_size > 10_000
 
 
+def _fake_run(*, normalise_ok=True, measure="area"):
+    """What `plot_perimeter` reads of a `SimResult`: a wound closing linearly, 3 T1s."""
+    from types import SimpleNamespace
+
+    import vmjax
+
+    t = np.linspace(0.0, 2.0, 41)
+    return SimpleNamespace(
+        t=t,
+        wound_perimeter=4.0 * (1.0 - 0.43 * t),
+        wound_area=1.2 * (1.0 - 0.49 * t) ** 2,
+        t1_events=((0.13, "t1", (1, 2)), (1.12, "t1", (3, 4)), (1.93, "t1", (5, 6))),
+        closure_time=1.96,
+        outcome="closed",
+        params=vmjax.Params(gamma=1.0, p0=3.55, lambda_w=0.7),
+        config=dict(closure_ratio=1 / 64, measure=measure),
+    )
+
+
+@pytest.mark.parametrize("normalise", [True, False])
+def test_plot_perimeter_marks_t1_and_the_closure_threshold(normalise):
+    """Each T1 is a vertical line (one artist, labelled once); the closure threshold is a
+    visible line on the area's axis, labelled as an area threshold."""
+    from matplotlib.collections import LineCollection
+
+    run = _fake_run()
+    ax = va.plot_perimeter(run, normalise=normalise)
+    (t1,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+    np.testing.assert_allclose([seg[0][0] for seg in t1.get_segments()], [0.13, 1.12, 1.93])
+    assert t1.get_label().startswith("T1 events (3")
+    area_ax = ax if normalise else [a for a in ax.figure.axes if a is not ax][0]
+    (threshold,) = [ln for ln in area_ax.get_lines() if ln.get_label().startswith("closure:")]
+    assert threshold.get_label().startswith("closure: area < 1/64 of initial")
+    level = 1 / 64 * (1.0 if normalise else run.wound_area[0])
+    np.testing.assert_allclose(threshold.get_ydata(), level)
+    assert threshold.get_linewidth() >= 1.0 and area_ax.get_ylim()[0] < 0.0 < level
+    labels = [text.get_text() for text in area_ax.get_legend().get_texts()]
+    assert sum(label.startswith("T1") for label in labels) == 1
+    assert any(label.startswith("closure: area") for label in labels)
+    # Without T1 marks, and with a perimeter rule, drawn on the perimeter's axis.
+    ax = va.plot_perimeter(_fake_run(measure="perimeter"), t1=False)
+    assert not [c for c in ax.collections if isinstance(c, LineCollection)]
+    (threshold,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("closure:")]
+    assert threshold.get_label().startswith("closure: perimeter < 1/64")
+
+
 def test_perimeter_traces_selection():
     table, t, perim = synthetic_sweep(seed=10)
     with pytest.raises(ValueError, match="several lambda_w values"):
@@ -485,10 +597,50 @@ def test_perimeter_traces_selection():
         va.plot_perimeter_traces(t, perim, table, lambda_w=[0.5, 0.6])
     ax = va.plot_perimeter_traces(t, perim, table, by="lambda_w", p0=3.5, normalise=False)
     assert ax.get_xlabel().startswith("time")
-    # A closed run is drawn at 0 after closure; the normalised curves start at 1.
+    # A closed run's line ends where its data end (no drop to 0), with a marker there; the
+    # normalised curves start at 1.
     at = np.isclose(table["p0"], 3.5)
     ax = va.plot_perimeter_traces(t, perim[at], va.select(table, p0=3.5), lambda_w=1.5)
     (line,) = [ln for ln in ax.get_lines() if len(ln.get_ydata()) == t.size]
     y = np.asarray(line.get_ydata())
+    data = perim[at][np.isclose(table["lambda_w"][at], 1.5)][0]
     last = np.flatnonzero(np.isfinite(y))[-1]
-    assert y[0] == pytest.approx(1.0) and y[last] == 0.0 and 0.0 < y[last - 1] < 0.2
+    assert last == np.flatnonzero(np.isfinite(data))[-1] < t.size - 1
+    assert y[0] == pytest.approx(1.0) and y[last] == pytest.approx(data[last] / data[0])
+    assert np.nanmin(y) > 0.1  # it ends near 1/8 of the initial perimeter, not at 0
+    (ends,) = ax.collections
+    np.testing.assert_allclose(ends.get_offsets(), [[t[last], y[last]]])
+
+
+def test_perimeter_traces_say_how_many_values_are_shown():
+    """A subset of the p0 is named in the title ("3 of 31 p0 values shown"); all are not."""
+    table, t, perim = synthetic_sweep(seed=10)
+    ax = va.plot_perimeter_traces(t, perim, table, lambda_w=0.5, p0=[3.02, 3.32, 3.62])
+    assert f"(3 of {P0_GRID.size} $p_0$ values shown)" in ax.get_title()
+    at = np.isclose(table["lambda_w"], 0.5)
+    ax = va.plot_perimeter_traces(t, perim[at], va.select(table, lambda_w=0.5))
+    assert "shown" not in ax.get_title()
+    # Every line ends at its data's end: closed runs with a filled marker, opened ones (that
+    # stopped before t_max) with a hollow one, one marker collection per outcome.
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert labels == ["wound closed (run ends)", "wound opened (run ends)"]
+    outcome = table["outcome"][at]
+    stopped = np.isfinite(perim[at][:, 0]) & ~np.isfinite(perim[at][:, -1])
+    closed_pts, open_pts = (c.get_offsets() for c in ax.collections[:2])
+    assert len(closed_pts) == np.sum(outcome == "closed")
+    assert len(open_pts) == np.sum((outcome == "open") & stopped)
+    for line in ax.get_lines()[: np.sum(at)]:
+        y = np.asarray(line.get_ydata())
+        assert not np.any(y[np.isfinite(y)] == 0.0)
+
+
+def test_perimeter_traces_mean_stops_with_the_first_network():
+    """With several networks the mean is drawn only while every network has data."""
+    table, t, perim = synthetic_sweep(n_tissues=3, spread=0.05, seed=9)
+    sub = va.select(table, p0=3.5, lambda_w=0.7)
+    rows = np.flatnonzero(np.isclose(table["p0"], 3.5) & np.isclose(table["lambda_w"], 0.7))
+    assert set(sub["outcome"]) == {"closed"}
+    ax = va.plot_perimeter_traces(t, perim[rows], sub)
+    mean = np.asarray(ax.get_lines()[len(rows)].get_ydata())
+    first_end = min(np.flatnonzero(np.isfinite(p))[-1] for p in perim[rows])
+    assert np.all(np.isfinite(mean[: first_end + 1])) and np.all(np.isnan(mean[first_end + 1 :]))

@@ -177,7 +177,8 @@ def test_residual_jacobian_matches_differences_of_simulate():
     theta = np.array([1.0, 3.6, 0.6, 1.0, 1.0, 30.0, 0.0])
     u = fit_module._free(theta, prob.names, np.asarray(prob.lo), np.asarray(prob.hi))
     rec = vmjax.inference.record(run)
-    r, jac = fit_module._residuals_and_jacobian(jnp.asarray(u), (prob, rec))
+    r, jac, ok = fit_module._residuals_and_jacobian(jnp.asarray(u), (prob, rec))
+    assert bool(ok)
 
     def residuals_by_simulate(u_vec):
         th = np.asarray(fit_module._natural(jnp.asarray(u_vec), prob))
@@ -215,7 +216,7 @@ def test_no_retrace_when_the_t1_count_changes():
                     start=dict(p0=3.65, lambda_w=0.5))  # fmt: skip
     assert res.n_rerecords >= 1
     traced = eqx.debug.get_num_traces(fit_module._residuals) - before
-    assert traced <= 2  # once in the solver, once in the Jacobian of the errors
+    assert traced == 1  # the model is compiled once; the solver calls it back
     vmjax.fit(data, tissue, fit=("p0", "lambda_w"), fixed=dict(gamma=1.0),
               start=dict(p0=3.45, lambda_w=0.85))  # fmt: skip
     assert eqx.debug.get_num_traces(fit_module._residuals) - before == traced

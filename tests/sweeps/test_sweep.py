@@ -274,6 +274,19 @@ def test_resume_after_interruption(hex_tissue, tmp_path, monkeypatch):
     assert sorted((out / "runs.csv").read_bytes().splitlines()) == sorted(before.splitlines())
 
 
+def test_resume_with_another_round_length(hex_tissue, tmp_path, monkeypatch):
+    """Fixed-step rows do not depend on `steps_per_round`: a sweep started with one round
+    length (the old default, 64) resumes with another and gives the same rows."""
+    out = tmp_path / "rounds"
+    full = vmjax.sweep(hex_tissue, GRID, T_MAX, slots=2, steps_per_round=64)
+    _interrupted_sweep(monkeypatch, hex_tissue, out, 3)
+    res = vmjax.sweep(hex_tissue, GRID, T_MAX, slots=2, out=out, resume=True,
+                      steps_per_round=17)  # fmt: skip
+    assert list(res.table["run"]) == list(range(6))
+    np.testing.assert_allclose(res.table["closure_time"], full.table["closure_time"],
+                               rtol=1e-12, equal_nan=True)  # fmt: skip
+
+
 def test_resume_skips_a_torn_trace_part(hex_tissue, tmp_path, monkeypatch):
     """A part file truncated by a kill is ignored: its runs are simply run again."""
     out = tmp_path / "torn"

@@ -589,6 +589,49 @@ def test_figures():
         T.regime_diagram_data(resolution=1)
 
 
+def test_energy_plot_shows_positive_perimeters_with_units():
+    """The energy landscape runs over p_W >= 0 (also when asked for (-2, 2), as the CLI does),
+    its axes say their units, and `negative=True` draws the formal continuation, shaded."""
+    for fig in (T.energy_figure(resolution=101), T.energy_figure(x_range=(-2, 2), resolution=101)):
+        for ax in fig.axes[:2]:
+            assert ax.get_xlim() == pytest.approx((0.0, 2.0))
+            for line in ax.get_lines():
+                x = np.asarray(line.get_xdata(), dtype=float)
+                assert x.size == 0 or np.all(x >= 0.0)
+    ax = T.plot_energy(resolution=101)
+    assert ax.get_xlabel() == r"wound perimeter $p_W\ /\ p_W(0)$"
+    assert "units of $K A_0^2$" in ax.get_ylabel()
+    (top,) = ax.child_axes  # the same axis in units of sqrt(A0)
+    assert "sqrt{A_0}" in top.get_xlabel()
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "minimum" in labels and any(lab.startswith("initial wound") for lab in labels)
+    ax = T.plot_energy(x_range=(-2.0, 2.0), negative=True, resolution=101)
+    assert ax.get_xlim() == pytest.approx((-2.0, 2.0))
+    assert any("formal continuation" in t.get_text() for t in ax.get_legend().get_texts())
+    with pytest.raises(ValueError, match="below p_W = 0"):
+        T.plot_energy(x_range=(-2.0, -1.0))
+
+
+def test_regime_diagram_explains_regimes_and_markers():
+    """The legend says what each regime means and what the dot, cross and star are."""
+    fig = T.regime_diagram_figure((1, 10), resolution=41)
+    (legend,) = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    for name, words in zip(
+        T.REGIME_NAMES, ("wound opens", "partial closure", "closes", "closes"), strict=True
+    ):
+        (caption,) = [lab for lab in labels if lab.startswith(f"{name}: ")]
+        assert words in caption
+    assert any(lab.startswith(r"$p_0^*$") for lab in labels)  # the star
+    assert any("first order (Eq. 9)" in lab for lab in labels)  # the cross
+    assert any("double well ends" in lab for lab in labels)  # the dot
+    markers = {h.get_marker() for h in legend.legend_handles if hasattr(h, "get_marker")}
+    assert {"o", "x", "*"} <= markers
+    ax = T.plot_regime_diagram(resolution=41, inset=False)
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert sum(t.startswith(("I: ", "II: ", "IIIa: ", "IIIb: ")) for t in texts) == 4
+
+
 def test_energy_double_well_at_zero_tension():
     kw = dict(HEX, n_wound=10)
     p = jnp.linspace(-2.0, 2.0, 401) * T.initial_wound_perimeter(**kw)

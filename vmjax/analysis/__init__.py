@@ -11,13 +11,20 @@ in numpy and matplotlib; see `docs/analysis.md`.
 - `theory_threshold`: the mean-field Eq. 10, for comparison;
 - `regime_points` aggregates outcomes per grid point, `plot_regime_diagram` draws them
   (Fig. 4), `plot_perimeter_traces` (Fig. 5), `plot_threshold_fit` and `plot_closure_times`
-  (Fig. 6), and `sweep_figures` writing all four -> `SweepFigures`;
+  (Fig. 6; `mean_field_closure_time` for the mean field's), and `sweep_figures` writing all
+  four -> `SweepFigures` (`prepare_sweep_figures`
+  does its one-time set-up ahead, e.g. while a sweep runs);
 - `plot_perimeter`: the wound perimeter and area of one run (a `SimResult`);
 - `plot_fit` (a `FitResult`: data, fitted curve, residuals) and `plot_sensitivity`;
+- `animate`: a run's wound closing or opening as a GIF or MP4 (`load_run` reads a
+  `vmjax simulate --out` folder);
 - `select` picks rows (one group) of a table.
 """
 
+from ._animation import animate as animate
+from ._animation import load_run as load_run
 from ._common import OUTCOME_STYLES as OUTCOME_STYLES
+from ._fit_figures import mean_field_closure_time as mean_field_closure_time
 from ._fit_figures import plot_closure_times as plot_closure_times
 from ._fit_figures import plot_threshold_fit as plot_threshold_fit
 from ._fits import ClosureTimeFit as ClosureTimeFit
@@ -30,6 +37,7 @@ from ._regime_figure import plot_regime_diagram as plot_regime_diagram
 from ._regime_figure import regime_points as regime_points
 from ._run_figure import plot_perimeter as plot_perimeter
 from ._sweep_figures import SweepFigures as SweepFigures
+from ._sweep_figures import prepare_sweep_figures as prepare_sweep_figures
 from ._sweep_figures import sweep_figures as sweep_figures
 from ._thresholds import GROUP_BY as GROUP_BY
 from ._thresholds import OUTCOMES as OUTCOMES

@@ -15,6 +15,7 @@ __all__ = [
     "SYMBOL",
     "panel",
     "describe",
+    "FAMILY_NAMES",
     "theory_params",
     "outcome_handle",
     "draw_band",
@@ -61,10 +62,20 @@ def panel(tab: Mapping[str, np.ndarray], group_by: Sequence[str]) -> dict[str, A
     return info
 
 
-def describe(info: Mapping[str, Any]) -> str:
+#: How titles name the network families of `vmjax sweep --network`; "tissue" is the family of
+#: the placeholder names `tissue-0, tissue-1, ...` that `vmjax.sweep` gives unnamed networks,
+#: which says nothing and is left out.
+FAMILY_NAMES = {"hex": "hexagonal", "voronoi": "Voronoi", "tissue": ""}
+
+
+def describe(info: Mapping[str, Any], network: str | None = None) -> str:
+    """A title for one panel: the network (`network`, else its family's name), then N_W, gamma
+    and T1, and any other grouping column."""
     parts = []
-    if info.get("family"):
-        parts.append(str(info["family"]))
+    family_name = str(info.get("family") or "")
+    name = network if network is not None else FAMILY_NAMES.get(family_name, family_name)
+    if name:
+        parts.append(str(name))
     if "wound_cells" in info:
         parts.append(rf"$N_W = {info['wound_cells']:g}$")
     if "gamma" in info:

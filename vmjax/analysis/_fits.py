@@ -64,10 +64,13 @@ class ThresholdFit(eqx.Module):
     - `intercept`, `slope`, `cov_linear`: the exact linear fit $\lambda = a + b p_0$, with
         $a = AB$, $b = -A$, and the covariance of $(a, b)$.
     - `chi2`: $\sum w_i r_i^2$ ($w_i = 1/\sigma_i^2$, or 1 without `sigma`).
-    - `dof`: degrees of freedom, $n - 2$.
+    - `dof`: degrees of freedom, $n - 2$ (0 for a line through two points).
     - `n_points`: the number of points fitted.
     - `absolute_sigma`: whether the covariance takes `sigma` as absolute errors (otherwise it
         is scaled by $\chi^2/\mathrm{dof}$).
+
+    **Properties:** `chi2_per_dof`, $\chi^2/\mathrm{dof}$; NaN (undefined, not 0) when
+    `dof` is 0.
     """
 
     A: float
@@ -82,6 +85,12 @@ class ThresholdFit(eqx.Module):
     dof: int
     n_points: int
     absolute_sigma: bool
+
+    @property
+    def chi2_per_dof(self) -> float:
+        r"""$\chi^2/\mathrm{dof}$, or NaN when `dof` is 0: a line through two points fits them
+        exactly, so there is no scatter to judge it by (its errors come from `sigma` alone)."""
+        return self.chi2 / self.dof if self.dof > 0 else float("nan")
 
     def __call__(self, p0: Any) -> np.ndarray:
         """$A (B - p_0)$ at `p0` (any shape), as a numpy array."""
@@ -123,7 +132,8 @@ def fit_threshold_line(
     The bracket half-widths of [`vmjax.analysis.closure_thresholds`][] are not Gaussian errors
     (a threshold is roughly uniform in its bracket, standard deviation half-width$/\sqrt3$), so
     with them as `sigma` expect $\chi^2/\mathrm{dof} \approx 1/3$ and standard errors on the
-    conservative side.
+    conservative side. Two points with `sigma` are enough: the line passes through both,
+    `dof` is 0, `chi2_per_dof` is NaN and the errors come from `sigma` alone.
 
     **Arguments:**
 
@@ -140,7 +150,8 @@ def fit_threshold_line(
     **Raises:**
 
     - `ValueError`: for arrays that are not 1-D, of unequal length, with NaN or inf, fewer than
-        2 points (3 without `sigma`, which needs one degree of freedom for the scatter), a
+        2 points (3 without `sigma` or with `absolute_sigma=False`, which need one degree of
+        freedom for the scatter), a
         non-positive `sigma`, all points at one $p_0$, or a fitted slope of exactly zero (then $B$
         is undefined).
     """
@@ -163,6 +174,11 @@ def fit_threshold_line(
             raise ValueError("`sigma` must be positive everywhere")
         w = sig**-2
         absolute = bool(absolute_sigma)
+        if not absolute and n < 3:
+            raise ValueError(
+                f"relative errors (`absolute_sigma=False`) need at least 3 points (got {n}): "
+                "the covariance is scaled by chi^2/dof, undefined with no degree of freedom"
+            )
     if n < 2:
         raise ValueError(f"a threshold line needs at least 2 points, got {n}")
     if np.ptp(p0) == 0:

@@ -36,7 +36,6 @@ def plot_fit(result, title: str | None = None):
     with rc():
         fig = Figure(figsize=(7.0, 6.2), layout="constrained")
         top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1.3))
-        order = np.argsort(data.t, kind="stable")
         r = result.residuals
         for j, m in enumerate(measures):
             y = data.values[m]
@@ -53,27 +52,51 @@ def plot_fit(result, title: str | None = None):
             top.plot(result.curve["t"], result.curve[m], "-", color="k" if j == 0 else "0.35",
                      lw=1.6, label=f"fitted {result.model} model")  # fmt: skip
             bottom.plot(np.sort(data.t), r[:, j], "o", ms=3, color=colour)
-        del order
         bottom.axhline(0, color="0.5", lw=0.8)
         unit = (
             "" if result.settings.get("time_unit") is None else f" / {result.settings['time_unit']}"
         )
         bottom.set_xlabel(("time" + unit) if unit else r"time $t\ /\ \tau_\mu$")
-        ylabel = "size / first value" if result.settings.get("normalise") else "wound size"
+        if result.settings.get("normalise"):
+            ylabel = "size / first value"
+        elif result.settings.get("cell_area") is not None:
+            ylabel = "wound size (data units)"
+        elif measures == ["perimeter"]:
+            ylabel = r"wound perimeter / $\sqrt{A_0}$"
+        elif measures == ["area"]:
+            ylabel = r"wound area / $A_0$"
+        else:
+            ylabel = r"wound size ($\sqrt{A_0}$, $A_0$)"
         top.set_ylabel(ylabel)
         bottom.set_ylabel("residual\n" + ("(y - m) / sigma" if data.sigma is not None else "y - m"))
         top.legend(loc="best")
-        parts = []
+        parts, loose = [], []
         for n in result.names:
             se = result.stderr.get(n)
-            err = "undetermined" if se is None else f"{se:.2g}"
-            parts.append(f"${_SYMBOL.get(n, n)}$ = {result.estimates[n]:.4g} ± {err}")
-        top.set_title(title or f"{result.model} fit: " + ", ".join(parts))
+            if se is None:  # a point of the undetermined line is not an estimate: not shown
+                loose.append(f"${_SYMBOL.get(n, n)}$")
+            else:
+                parts.append(f"${_SYMBOL.get(n, n)}$ = {result.estimates[n]:.4g} ± {se:.2g}")
+        if loose and result.identifiability.undetermined:
+            for d in result.identifiability.determined[:1]:
+                parts.insert(0, f"{d['text']}".replace("+-", "±"))
+            parts.append(", ".join(loose) + " undetermined")
+        top.set_title(title or f"{result.model} fit: " + "; ".join(parts))
         note = None
         if result.identifiability.undetermined:
             note = result.identifiability.undetermined[0]["text"]
         elif not result.converged:
             note = result.status
+        else:  # strongly correlated estimates: say what that means
+            corr = np.asarray(result.correlation, dtype=float)
+            n = len(result.names)
+            pairs = [(abs(corr[i, j]), i, j) for i in range(n) for j in range(i + 1, n)
+                     if np.isfinite(corr[i, j])]  # fmt: skip
+            if pairs and max(pairs)[0] > 0.9:
+                _, i, j = max(pairs)
+                a, b = result.names[i], result.names[j]
+                note = (f"{a} and {b} are strongly correlated (r = {corr[i, j]:+.3f}): the data "
+                        f"fix a combination of them much better than either one")  # fmt: skip
         if note:
             top.text(
                 0.02,

@@ -47,6 +47,7 @@ def plot_regime_diagram(
     n_sigma: float = 2.0,
     theory_kwargs: Mapping[str, Any] | None = None,
     legend: bool = True,
+    network: str | None = None,
 ) -> "Axes":
     r"""Draw the simulated regime diagram in the $(p_0, \lambda_W)$ plane (the paper's Fig. 4).
 
@@ -75,6 +76,9 @@ def plot_regime_diagram(
     - `theory_kwargs`: extra arguments of `theory_threshold` (e.g. `rho=` of irregular
         networks, whose $p_{0,\mathrm{crit}}$ is not the hexagon's).
     - `legend`: draw the legend (below the axes).
+    - `network`: how the title names the network (e.g. "hexagonal, 225 cells"); by default
+        the family of the table's tissue names ("hex" reads "hexagonal"; the placeholder names
+        `tissue-0, ...` of unnamed networks are left out).
 
     **Returns:**
 
@@ -150,7 +154,7 @@ def plot_regime_diagram(
         ax.set_ylim(*ylim)
         ax.set_xlabel(r"target shape index $p_0$")
         ax.set_ylabel(r"wound tension $\lambda_W$")
-        ax.set_title(describe(info))
+        ax.set_title(describe(info, network))
         if legend and handles:
             ax.legend(
                 handles=handles,

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import equinox as eqx
 import numpy as np
 
+from ._common import FAMILY_NAMES
 from ._fit_figures import plot_closure_times, plot_threshold_fit
 from ._fits import ThresholdFit, fit_closure_times, fit_threshold_line
 from ._regime_figure import plot_regime_diagram
@@ -29,7 +30,11 @@ from ._traces_figure import plot_perimeter_traces
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["SweepFigures", "sweep_figures"]
+__all__ = ["SweepFigures", "sweep_figures", "prepare_sweep_figures", "PNG_OPTIONS"]
+
+#: Options of the PNG encoder: zlib level 1 instead of 6 saves about 10% of a figure's
+#: `savefig` for files about 8% larger (measured on these figures, `docs/sweep.md`).
+PNG_OPTIONS = {"compress_level": 1}
 
 
 class SweepFigures(eqx.Module):
@@ -72,6 +77,40 @@ def _run_thresholds(
     return out
 
 
+def network_descriptions(table: Any, tab: Mapping[str, np.ndarray]) -> dict[str, str]:
+    """How the titles name each network family of a sweep: the family's name ("hex" reads
+    "hexagonal"; the placeholder `tissue-0, ...` of unnamed networks is left out), then the
+    number of cells of each network (wound included) from the sweep's `config`, when `table`
+    is a `SweepResult`, and the number of networks when there are several: e.g.
+    "hexagonal, 225 cells", "225 cells", "Voronoi, 10 networks of 100 cells"."""
+    config = getattr(table, "config", None)
+    config = config if isinstance(config, Mapping) else {}
+    cells: dict[str, int] = {}
+    for entry in config.get("tissues") or ():
+        try:
+            cells[str(entry["name"])] = int(entry["n_cells"]) + int(entry.get("wound_cells", 0))
+        except (KeyError, TypeError, ValueError):
+            continue
+    provenance = config.get("provenance")
+    generator = provenance.get("network") if isinstance(provenance, Mapping) else None
+    names = np.unique(np.asarray(tab["tissue"]).astype(str))
+    out: dict[str, str] = {}
+    for fam in sorted({family(n) for n in names}):
+        members = [n for n in names if family(n) == fam]
+        name = FAMILY_NAMES.get(fam, fam)
+        if not name and isinstance(generator, str) and generator in FAMILY_NAMES:
+            name = FAMILY_NAMES[generator]
+        sizes = sorted({cells[n] for n in members if n in cells})
+        size = ""
+        if sizes:
+            size = f"{sizes[0]}" if len(sizes) == 1 else f"{sizes[0]}-{sizes[-1]}"
+            size += " cells"
+        if len(members) > 1:
+            size = f"{len(members)} networks" + (f" of {size}" if size else "")
+        out[fam] = ", ".join(x for x in (name, size) if x)
+    return out
+
+
 def _pick_lambda(lam: np.ndarray, closed: np.ndarray) -> float:
     """The lambda_W whose runs are most evenly split between closing and not (ties: smallest)."""
     values = np.unique(np.round(lam, DECIMALS))
@@ -94,6 +133,7 @@ def sweep_figures(
     theory_kwargs: Mapping[str, Any] | None = None,
     max_traces: int = 8,
     threshold_offset: bool = False,
+    network: str | Mapping[str, str] | None = None,
 ) -> SweepFigures:
     r"""Write the four sweep figures of the paper (Figs. 4, 5, 6a, 6b) as PNG files.
 
@@ -131,6 +171,11 @@ def sweep_figures(
     - `theory_kwargs`: extra arguments of the mean field (e.g. `rho=` of irregular networks).
     - `max_traces`: the most $p_0$ values in the traces figure.
     - `threshold_offset`: fit a shift of the threshold lines in the closure-time fit.
+    - `network`: how the titles name the network: one string (e.g. "hexagonal 15 x 15"), or
+        a dict from network family (e.g. "voronoi") to string. By default from the tissue
+        names and, for a `SweepResult`, the cell counts of its `config`:
+        "hexagonal, 225 cells", or "225 cells" for a network passed to `vmjax.sweep`
+        without a name (then its placeholder name `tissue-0` is left out).
 
     **Returns:**
 
@@ -152,16 +197,26 @@ def sweep_figures(
     panels: dict[tuple, list[int]] = {}
     for i, (k, f) in enumerate(zip(keys, fams, strict=True)):
         panels.setdefault((*k, f), []).append(i)
+    names = network_descriptions(table, tab)
+    if isinstance(network, str):
+        names = dict.fromkeys(names, network)
+    elif network is not None:
+        names.update({str(k): str(v) for k, v in dict(network).items()})
     out = _FigureSet(Path(out_dir), dpi, present, theory, theory_kwargs)
     for key, idx in sorted(panels.items(), key=lambda kv: str(kv[0])):
         idx = np.asarray(idx)
         sub = {k: v[idx] for k, v in tab.items()}
         info = dict(zip([*present, "family"], key, strict=True))
         sfx = _suffix(info) if len(panels) > 1 else ""
+        out.network = names.get(str(info["family"]))
         out.attempt(
             f"regime_diagram{sfx}",
             lambda sub=sub: plot_regime_diagram(
-                sub, group_by=present, theory=theory, theory_kwargs=theory_kwargs
+                sub,
+                group_by=present,
+                theory=theory,
+                theory_kwargs=theory_kwargs,
+                network=out.network,
             ),
         )
         out.traces(sfx, sub, idx, t, perimeter, n_rows(tab), max_traces)
@@ -178,13 +233,14 @@ class _FigureSet:
         self.theory, self.theory_kwargs = theory, theory_kwargs
         self.paths: dict[str, Path] = {}
         self.skipped: dict[str, str] = {}
+        self.network: str | None = None  # the title's name of the group being drawn
 
     def attempt(self, name: str, draw: Callable[[], "Axes"]) -> None:
         """Draw and write one figure; any error skips it (never the whole set)."""
         try:
             ax = draw()
             path = self.out_dir / f"{name}.png"
-            ax.figure.savefig(path, dpi=self.dpi)
+            ax.figure.savefig(path, dpi=self.dpi, pil_kwargs=PNG_OPTIONS)
             self.paths[name] = path
         except Exception as e:  # noqa: BLE001
             self.skipped[name] = f"{type(e).__name__}: {e}".replace("\n", " ")
@@ -214,6 +270,7 @@ class _FigureSet:
                 lambda_w=_pick_lambda(lam, closed),
                 p0=values,
                 group_by=self.present,
+                network=self.network,
             )
 
         self.attempt(name, draw)
@@ -238,7 +295,9 @@ class _FigureSet:
             return
         self.attempt(
             f"threshold_fit{sfx}",
-            lambda: plot_threshold_fit(th, line, theory=theory, theory_kwargs=theory_kwargs),
+            lambda: plot_threshold_fit(
+                th, line, theory=theory, theory_kwargs=theory_kwargs, network=self.network
+            ),
         )
         name = f"closure_times{sfx}"
         t_close = np.asarray(sub.get("closure_time", np.full(idx.size, np.nan)), dtype=float)
@@ -266,6 +325,45 @@ class _FigureSet:
                 theory=theory,
                 theory_kwargs=theory_kwargs,
                 group_by=present,
+                network=self.network,
             )
 
         self.attempt(name, draw)
+
+
+def prepare_sweep_figures() -> None:
+    """Do the one-time work of a process's first `sweep_figures`, so that the call itself is
+    quick: import matplotlib, load its fonts and build its mathtext parser, and compile the
+    mean-field functions the figures evaluate, by drawing the four figures of a small made-up
+    sweep into a temporary folder. `vmjax sweep` runs this in a background thread while the
+    sweep compiles and runs. Never raises (it only warms caches).
+    """
+    import tempfile
+
+    from .. import theory as mf
+
+    try:
+        p0 = np.repeat([3.0, 3.3, 3.6], 16)
+        lam = np.tile(np.linspace(0.0, 1.5, 16), 3)
+        excess = lam - np.asarray(mf.lambda_clo(p0, gamma=1.429), dtype=float)
+        closed = excess > 0.05
+        n = p0.size
+        table = dict(
+            run=np.arange(n),
+            gamma=np.full(n, 1.429),
+            p0=p0,
+            lambda_w=lam,
+            tissue=np.array(["hex"] * n),
+            seed=np.full(n, -1),
+            wound_cells=np.ones(n, dtype=int),
+            t1=np.ones(n, dtype=bool),
+            outcome=np.where(closed, "closed", np.where(excess < -0.3, "open", "partial")),
+            closure_time=np.where(closed, 2.0 / np.maximum(excess, 1e-3) ** 0.8, np.nan),
+            status=np.array(["ok"] * n),
+        )
+        t = np.linspace(0.0, 10.0, 101)
+        perimeter = np.exp(-np.outer(np.maximum(excess, 0.01), t))
+        with tempfile.TemporaryDirectory() as out:
+            sweep_figures(table, t, perimeter, out)
+    except Exception:  # noqa: BLE001  (a warm-up: the real call reports its own errors)
+        pass

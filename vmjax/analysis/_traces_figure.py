@@ -7,7 +7,7 @@ import numpy as np
 
 from .._plotting import colormap, new_axes, rc
 from .._plotting import norm as value_norm
-from ._common import SYMBOL, describe, panel
+from ._common import OUTCOME_STYLES, SYMBOL, describe, panel
 from ._thresholds import (
     DECIMALS,
     GROUP_BY,
@@ -48,6 +48,7 @@ def plot_perimeter_traces(
     lambda_w: float | Sequence[float] | None = None,
     p0: float | Sequence[float] | None = None,
     group_by: Sequence[str] = GROUP_BY,
+    network: str | None = None,
 ) -> "Axes":
     r"""Draw wound perimeter traces $p_W(t)/p_W(0)$ against $t$ (the paper's Fig. 5).
 
@@ -62,12 +63,17 @@ def plot_perimeter_traces(
     number or a list; default all). With `by="lambda_w"` the roles swap. Values match to
     $10^{-9}$.
 
-    **Ends of runs.** A run stops when it closes or opens, and its trace is NaN after that. A
-    closed run's line drops to 0 at the next sample (the wound is gone) and ends; in the mean
-    it counts as 0 from then on. An opened run's line simply ends, and the mean stops there
-    too (it is drawn only while every network at that value has data or has closed), since a
-    mean over the networks still running would be biased towards those that have not opened.
-    Failed runs are left out.
+    **Ends of runs.** A run stops when it closes or opens, and its trace is NaN after that.
+    Each line ends where its data end, with the outcome's marker of Fig. 4 at its last sample:
+    a filled circle where the run closed (the area fell below its closure ratio, 1/64 of the
+    initial area by default, so the perimeter ends near 1/8 of its initial value, not at 0) and
+    a hollow square where it opened. Nothing is drawn past the data. With several networks, the
+    mean is drawn only while every network at that value has data: a mean over the networks
+    still running would be biased towards the slow ones. Failed runs are left out.
+
+    **What is shown.** When `p0` (or, with `by="lambda_w"`, `lambda_w`) picks only some of
+    the values the table holds at the fixed coordinate, the title says so ("8 of 31 $p_0$
+    values shown").
 
     **Arguments:**
 
@@ -81,6 +87,9 @@ def plot_perimeter_traces(
     - `by`: the coordinate that sets the colour, "p0" or "lambda_w".
     - `lambda_w`, `p0`: the selectors described above.
     - `group_by`: the grouping columns (the rows shown must share one group).
+    - `network`: how the title names the network (e.g. "hexagonal, 225 cells"); by default
+        from the table's tissue names ("hex" reads "hexagonal"; the placeholder names
+        `tissue-0, ...` of unnamed networks are left out).
 
     **Returns:**
 
@@ -113,10 +122,11 @@ def plot_perimeter_traces(
         )
     if by not in ("p0", "lambda_w"):
         raise ValueError(f'`by` must be "p0" or "lambda_w", got {by!r}')
-    rows, other, fixed, colour_col = _select_rows(tab, by, p0, lambda_w)
+    rows, other, fixed, colour_col, n_present = _select_rows(tab, by, p0, lambda_w)
     info = panel({k: v[rows] for k, v in tab.items()}, group_by)
 
-    lines, zeroed = _trace_lines(t, perim, tab, rows, normalise)
+    lines = _trace_lines(perim, tab, rows, normalise)
+    outcome = outcome_column(tab)[rows]
 
     with rc():
         ax = new_axes(ax)
@@ -124,18 +134,30 @@ def plot_perimeter_traces(
         values = np.unique(np.round(colour_col[rows], DECIMALS))
         norm = value_norm(values)
         several = False
+        ends: dict[str, tuple[list, list, list]] = {"closed": ([], [], []), "open": ([], [], [])}
         for v in values:
             at = np.isclose(colour_col[rows], v, rtol=0, atol=10.0**-DECIMALS)
             colour = cmap(norm(v))
             if np.sum(at) == 1:
                 ax.plot(t, lines[at][0], color=colour, lw=1.6)
-                continue
-            several = True
-            for y in lines[at]:
-                ax.plot(t, y, color=colour, lw=0.6, alpha=0.45)
-            # NaN from the first time a network's run has stopped open: a mean over the
-            # survivors would be biased towards the networks that have not opened yet.
-            ax.plot(t, np.mean(zeroed[at], axis=0), color=colour, lw=2.4)
+            else:
+                several = True
+                for y in lines[at]:
+                    ax.plot(t, y, color=colour, lw=0.6, alpha=0.45)
+                # NaN from the first time a network's run has stopped: a mean over the
+                # survivors would be biased towards the networks that are still running.
+                ax.plot(t, np.mean(lines[at], axis=0), color=colour, lw=2.4)
+            for y, fate in zip(lines[at], outcome[at], strict=True):
+                finite = np.flatnonzero(np.isfinite(y))
+                # A closed run is marked even at the grid's end; an open one only if it
+                # stopped before it (open at t_max is not a stop).
+                stopped = finite.size and (fate == "closed" or finite[-1] + 1 < t.size)
+                if fate in ends and stopped:
+                    xs, ys, cs = ends[fate]
+                    xs.append(t[finite[-1]])
+                    ys.append(y[finite[-1]])
+                    cs.append(colour)
+        handles = _draw_ends(ax, ends, small=several)
         from matplotlib.cm import ScalarMappable
 
         bar = ax.figure.colorbar(ScalarMappable(norm, cmap), ax=ax, pad=0.02, aspect=30)
@@ -148,21 +170,53 @@ def plot_perimeter_traces(
         if several:
             from matplotlib.lines import Line2D
 
-            ax.legend(
-                handles=[
-                    Line2D([], [], color="0.3", lw=0.6, alpha=0.6, label="single network"),
-                    Line2D([], [], color="0.3", lw=2.4, label="mean over networks"),
-                ],
-                loc="best",
-            )
+            handles = [
+                Line2D([], [], color="0.3", lw=0.6, alpha=0.6, label="single network"),
+                Line2D([], [], color="0.3", lw=2.4, label="mean over networks"),
+                *handles,
+            ]
+        if handles:
+            ax.legend(handles=handles, loc="best", fontsize="small")
         ax.set_xlim(t[0], t[-1])
         ax.set_ylim(bottom=-0.02 * ax.get_ylim()[1])
         ax.set_xlabel(r"time $t\ /\ \tau_\mu$")
         ax.set_ylabel(
             r"wound perimeter $p_W(t)\,/\,p_W(0)$" if normalise else r"$p_W(t)\ /\ \sqrt{A_0}$"
         )
-        ax.set_title(f"{describe(info)}, {SYMBOL[other]} = {fixed:g}")
+        title = f"{describe(info, network)}, {SYMBOL[other]} = {fixed:g}"
+        if values.size < n_present:
+            title += f"\n({values.size} of {n_present} {SYMBOL.get(by, by)} values shown)"
+        ax.set_title(title)
     return ax
+
+
+def _draw_ends(ax, ends, *, small: bool) -> list:
+    """One marker per run at its last sample (filled circle: closed; hollow square: opened),
+    as one artist per outcome; the legend handles of those drawn."""
+    from matplotlib.lines import Line2D
+
+    handles = []
+    labels = {"closed": "wound closed (run ends)", "open": "wound opened (run ends)"}
+    for fate, (xs, ys, cs) in ends.items():
+        if not xs:
+            continue
+        style = OUTCOME_STYLES[fate]
+        size = 18 if small else 30
+        face = cs if style["filled"] else "none"
+        ax.scatter(xs, ys, s=size, marker=style["marker"], c=face, edgecolors=cs, lw=1.0, zorder=4)
+        handles.append(
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker=style["marker"],
+                ms=5,
+                mfc="0.3" if style["filled"] else "none",
+                mec="0.3",
+                label=labels[fate],
+            )
+        )
+    return handles
 
 
 def _select_rows(tab, by: str, p0, lambda_w):
@@ -185,30 +239,23 @@ def _select_rows(tab, by: str, p0, lambda_w):
     keep = valid & _match(other_col, fixed, other)
     if chosen[by] is not None:
         keep &= _match(colour_col, chosen[by], by)
+    at_fixed = valid & _match(other_col, fixed, other)
+    n_present = np.unique(np.round(colour_col[at_fixed], DECIMALS)).size
     rows = np.flatnonzero(keep)
     if rows.size == 0:
         raise ValueError(f"no valid run at {other} = {fixed:g} to draw")
-    return rows, other, fixed, colour_col
+    return rows, other, fixed, colour_col, n_present
 
 
-def _trace_lines(t, perim, tab, rows, normalise: bool):
-    """The traces of `rows` as drawn (`lines`) and as averaged (`zeroed`), normalised."""
-    traces = perim[rows].copy()
-    outcome = outcome_column(tab)[rows]
-    # Closed runs: the wound is gone after the last sample. `lines` drop to 0 at the next sample
-    # and end; `zeroed` stays at 0, for the mean.
-    lines, zeroed = traces.copy(), traces.copy()
-    for k in np.flatnonzero(outcome == "closed"):
-        finite = np.flatnonzero(np.isfinite(traces[k]))
-        if finite.size and finite[-1] + 1 < t.size:
-            lines[k, finite[-1] + 1] = 0.0
-            zeroed[k, finite[-1] + 1 :] = 0.0
+def _trace_lines(perim, tab, rows, normalise: bool) -> np.ndarray:
+    """The traces of `rows` as drawn, normalised: the data, NaN after a run has stopped."""
+    lines = perim[rows].copy()
     if normalise:
-        first = traces[:, 0].copy()
+        first = lines[:, 0].copy()
         if "perimeter_0" in tab:
             p_init = np.asarray(tab["perimeter_0"], dtype=np.float64)[rows]
             first = np.where(np.isfinite(first) & (first > 0), first, p_init)
         if not np.all(np.isfinite(first) & (first > 0)):
             raise ValueError("cannot normalise: a run has no finite, positive initial perimeter")
-        lines, zeroed = lines / first[:, None], zeroed / first[:, None]
-    return lines, zeroed
+        lines = lines / first[:, None]
+    return lines

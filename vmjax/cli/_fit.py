@@ -7,7 +7,7 @@ import json
 import os
 import sys
 
-from ._common import check_writable, domain, finite_float
+from ._common import check_writable, domain, enable_compilation_cache, finite_float
 from ._simulate import add_network_flags, build_tissue
 
 __all__ = ["add_fit_parser"]
@@ -91,6 +91,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     if args.out is not None:
         check_writable(args.out)
     data = load_data(args.data)  # before any simulation: a bad file fails fast
+    enable_compilation_cache()  # a second run skips most of the compilation
     values = {n: getattr(args, n) for n in _MODEL_FLAGS}
     tissue = None
     if args.model == "vertex" or args.network != "hex" or args.wound_cells != 1:
@@ -136,8 +137,11 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         print(f"{result.model} fit of {args.data}: {result.status}")
         for n in result.names:
             se = result.stderr[n]
-            err = "undetermined" if se is None else f"{se:.3g}"
-            print(f"  {n:<10} {result.estimates[n]:>12.6g}  +- {err}")
+            if se is None:  # a point of the undetermined line is not an estimate
+                stop = f"{result.estimates[n]:.4g}"
+                print(f"  {n:<10} {'undetermined':>12}  (the fit stopped at {stop})")
+            else:
+                print(f"  {n:<10} {result.estimates[n]:>12.6g}  +- {se:.3g}")
         for d in result.identifiability.determined if result.identifiability.undetermined else ():
             print(f"  determined: {d['text']}")
         print(f"  cost {result.cost:.6g}, {result.n_iterations} iterations, "

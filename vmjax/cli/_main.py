@@ -16,9 +16,11 @@ import sys
 import traceback
 
 from .. import __version__
+from ._animate import add_animate_parser
 from ._common import EXIT_FAILED, EXIT_USAGE, Parser, flag
 from ._fit import add_fit_parser
 from ._network import add_network_parser
+from ._reproduce import add_reproduce_parser
 from ._sensitivity import add_sensitivity_parser
 from ._simulate import add_simulate_parser
 from ._sweep import add_sweep_parser
@@ -40,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_fit_parser(sub)
     add_sensitivity_parser(sub)
     add_network_parser(sub)
+    add_animate_parser(sub)
+    add_reproduce_parser(sub)
     return parser
 
 

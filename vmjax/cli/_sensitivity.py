@@ -7,7 +7,7 @@ import json
 import os
 import sys
 
-from ._common import check_writable
+from ._common import check_writable, enable_compilation_cache
 from ._simulate import add_model_flags, add_network_flags, add_run_flags, build_tissue
 
 __all__ = ["add_sensitivity_parser"]
@@ -54,6 +54,7 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
         raise ValueError(f"--wrt {args.wrt!r}: an empty item (a stray comma?)")
     ts = None if args.ts is None else parse_values("ts", args.ts)
     tissue, _ = build_tissue(args, params)
+    enable_compilation_cache()  # a second run skips most of the compilation
     kw = {k: getattr(args, k) for k in ("l_min", "l_new", "solver", "dt") if getattr(args, k)}
     sens = vmjax.sensitivity(
         tissue,

@@ -45,7 +45,7 @@ DEFAULTS = dict(
     open_ratio=2.0,
     measure="area",
     slots=None,
-    steps_per_round=64,
+    steps_per_round=None,
     devices=None,
     dtype="float64",
     out="runs/sweep",
@@ -219,8 +219,12 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--closure-ratio", type=float, help="closed below this x initial (1/64)")
     p.add_argument("--open-ratio", type=float, help="open above this x initial (2)")
     p.add_argument("--measure", choices=("area", "perimeter"), help="wound measure (area)")
-    p.add_argument("--slots", type=int, help="runs integrated at once (32 per device)")
-    p.add_argument("--steps-per-round", type=int, help="solver steps per batched call (64)")
+    p.add_argument(
+        "--slots", type=int, help="runs integrated at once (16 per device; 32 if adaptive)"
+    )
+    p.add_argument(
+        "--steps-per-round", type=int, help="solver steps per batched call (128; adaptive 64)"
+    )
     p.add_argument("--devices", type=int, help="devices to use: CPU cores, or GPUs (all)")
     p.add_argument("--dtype", choices=("float64", "float32"), help="precision (float64)")
     p.add_argument("--out", help="output folder (runs/sweep)")
@@ -443,6 +447,17 @@ def _cmd_sweep(args) -> int:
             kind = devices[0].platform.upper()
             raise ArgumentError("devices", s["devices"], f"this machine has {len(devices)} {kind}s")
         devices = devices[: s["devices"]]
+    warm = None
+    if s["figures"] and devices[0].platform != "cpu":
+        # On an accelerator the host's cores are free while it runs: do the figures' one-time
+        # set-up (matplotlib, fonts, the mean-field functions) meanwhile. Not on a CPU, where
+        # the devices are the cores (measured: it slowed the sweep by as much as it saved).
+        import threading
+
+        from ..analysis import prepare_sweep_figures
+
+        warm = threading.Thread(target=prepare_sweep_figures, daemon=True)
+        warm.start()
     result = vmjax.sweep(
         tissues,
         grid,
@@ -484,6 +499,8 @@ def _cmd_sweep(args) -> int:
         **kwargs,
     )
     figures, skipped = {}, {}
+    if warm is not None:
+        warm.join()
     if s["figures"] and len(result):
         from ..analysis import sweep_figures
 

@@ -223,7 +223,7 @@ def _energy(args: argparse.Namespace) -> int:
     fig = theory.energy_figure(
         p0_values=args.p0,
         lambda_w_values=args.lambda_w,
-        x_range=(-args.x_max, args.x_max),
+        x_range=(0.0, args.x_max),
         **params,
     )
     fig.savefig(args.out, dpi=args.dpi)
@@ -419,7 +419,7 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--x-max",
         type=domain("--x-max"),
         default=2.0,
-        help="p_W / p_W(0) axis half-width (default 2)",
+        help="the p_W / p_W(0) axis runs from 0 to this (default 2)",
     )
     p.add_argument(
         "--dpi", type=domain("--dpi"), default=150.0, help="image resolution (default 150)"

@@ -10,6 +10,7 @@ an identifiability report from the eigen-decomposition of `J^T J` in scaled para
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from typing import Any, Literal
@@ -40,6 +41,11 @@ _POSITIVE = {"gamma", "p0", "lambda_w", "k", "phi_w", "time_scale"}
 # Marquardt rejects the step and shrinks its trust region, so that it stays where the replay
 # is the derivative of `simulate`.
 _OUTSIDE = 1e3
+# A solve stops when _STALL accepted steps together lowered its cost by less than _FTOL times
+# the residuals' variance: the estimates are then within ~1% of a standard error of where
+# more steps would take them.
+_FTOL = 1e-4
+_STALL = 5
 
 
 class _Problem(eqx.Module):
@@ -138,12 +144,14 @@ def _predict(theta, prob: _Problem, rec):
 
 
 def _residuals_impl(u, args):
+    """`(r, ok)`: the weighted residuals at `u` and whether the replay was valid there (where
+    it is not, `r` is `_OUTSIDE` everywhere)."""
     prob, rec = args
     theta = _natural(u, prob)
     m, valid = _predict(theta, prob, rec)
     r = ((prob.y - m) * prob.w).reshape(-1)
     ok = valid & jnp.all(jnp.isfinite(r))
-    return jnp.where(ok, r, _OUTSIDE)
+    return jnp.where(ok, r, _OUTSIDE), ok
 
 
 # Counted (public equinox API), so that the tests can check that a fit whose T1 count changes
@@ -153,15 +161,38 @@ _residuals = eqx.debug.assert_max_traces(_residuals_impl, max_traces=None)
 
 @eqx.filter_jit
 def _residuals_and_jacobian(u, args):
-    """`(r, dr/du)` in one forward-mode pass (one compilation serves the costs of the
-    re-recorded points and the Jacobian of the errors)."""
+    """`(r, dr/du)` in one forward-mode pass (one compilation serves the solver, the costs of
+    the re-recorded points and the Jacobian of the errors)."""
 
     def f(v):
-        r = _residuals(v, args)
-        return r, r
+        r, ok = _residuals(v, args)
+        return r, (r, ok)
 
-    jac, r = jax.jacfwd(f, has_aux=True)(u)
-    return r, jac
+    jac, (r, ok) = jax.jacfwd(f, has_aux=True)(u)
+    return r, jac, ok
+
+
+def _evaluate(u, prob: _Problem, rec) -> tuple[np.ndarray, np.ndarray, bool]:
+    """`_residuals_and_jacobian` at `u` on the host CPU: numpy `(r, dr/du)` and the validity.
+
+    The fit's model always runs there: Levenberg-Marquardt reaches it through
+    `jax.pure_callback`, which runs on the host CPU, and every other evaluation (costs of
+    re-recorded points, the errors at the optimum) uses the same device so that one
+    compilation serves them all. One replay is a sequential, latency-bound computation; an
+    accelerator pays off for batches (`vmjax.sweep`)."""
+    with _on_host() as cpu:
+        r, jac, ok = _residuals_and_jacobian(jax.device_put(np.asarray(u), cpu), (prob, rec))
+        return np.asarray(r), np.asarray(jac), bool(ok)
+
+
+@contextlib.contextmanager
+def _on_host():
+    """JAX's default device set to the host CPU, as inside `jax.pure_callback`: the fit's
+    simulations and replays all run under it, so that each is compiled once (the default
+    device is part of JAX's compilation cache key)."""
+    cpu = jax.local_devices(backend="cpu")[0]
+    with jax.default_device(cpu):
+        yield cpu
 
 
 class FitResult(eqx.Module):
@@ -254,7 +285,7 @@ def fit(
     rho_w: float | None = None,
     rtol: float = 1e-8,
     max_iterations: int = 200,
-    max_rerecords: int = 8,
+    max_rerecords: int = 200,
     seed: int = 0,
     allow_unphysical: bool = False,
     **simulate_kwargs,
@@ -264,8 +295,9 @@ def fit(
     Minimises $\sum_i ((y_i - m(t_i; \theta)) / \sigma_i)^2$ over the parameters in `fit` with
     optimistix's Levenberg-Marquardt. `model="vertex"` simulates `tissue` and replays the
     recorded run with every event located (`exact_replay`), so that the Jacobian is that of
-    `simulate`; when the parameters move far enough that the schedule of T1s no longer holds,
-    the run is recorded again at the current parameters and the fit goes on (`n_rerecords`).
+    `simulate`; wherever the solver evaluates the model at parameters where the recorded
+    schedule of T1s no longer holds, the run is recorded again there (`n_rerecords`), so that
+    the solver always sees the residuals of `simulate` itself.
     `model="meanfield"` uses the mean-field ODE (`vmjax.theory.wound_perimeter_curve`), whose
     friction `phi_w` only multiplies time: fix it (default 1) or fit it, never together with a
     free time scale. The vertex fit starts from the mean-field fit unless `start` is given.
@@ -296,7 +328,8 @@ def fit(
       else 225, 1 and the regular hexagon's ratio).
     - `rtol`: the tolerance of the simulations and replays (derivatives need tighter ones than
       values; `docs/inference.md`).
-    - `max_iterations`, `max_rerecords`: limits of each solve and of the re-recordings.
+    - `max_iterations`, `max_rerecords`: limits of each solve's steps and of the fit's
+      re-recordings (each costs one `simulate`).
     - `allow_unphysical`: as for `simulate` (the starting point and the estimates).
     - `**simulate_kwargs`: passed to `simulate` (e.g. `t1`, `l_min`).
 
@@ -485,15 +518,24 @@ def _meanfield_start(data, tissue, names, values, bounds, mf, time_unit, t_offse
 
 
 class _Runner:
-    """Levenberg-Marquardt solves, and the vertex model's recordings between them."""
+    """Levenberg-Marquardt solves over the model's residuals, which for the vertex model are
+    those of `simulate` itself, evaluated through the exact replay of a recording."""
 
     def __init__(self, prob: _Problem, tissue, opts, max_iterations, max_rerecords):
         self.prob, self.tissue, self.opts = prob, tissue, opts
         self.max_iterations, self.max_rerecords = int(max_iterations), int(max_rerecords)
         self.n_rerecords = 0
         self.n_iterations = 0
+        self.failures: list[str] = []  # why the model could not be evaluated (distinct)
+        self.failures_seen: list[str] = []  # every such evaluation
         # Tolerances on the (log) parameters: 1e-6 relative is far below any standard error.
         self.solver = optx.LevenbergMarquardt(rtol=1e-6, atol=1e-6)
+        self.rec = None
+        self.costs: dict[bytes, float] = {}  # the cost at each point the solver evaluated
+        self._fn = self._residual_fn()
+        bound = dict(fn=self._fn, args=None, options={}, tags=frozenset())
+        self._step = eqx.filter_jit(eqx.Partial(self.solver.step, **bound))
+        self._terminate = eqx.filter_jit(eqx.Partial(self.solver.terminate, **bound))
 
     def t_max(self, theta) -> float:
         """The simulations' end: past the last observation (in model time), by half."""
@@ -505,83 +547,139 @@ class _Runner:
     def record(self, theta):
         if self.prob.model != "vertex":
             return None
-        result = simulate(
-            self.tissue, _params(theta), self.t_max(theta), allow_unphysical=True, **self.opts
-        )
+        with _on_host():
+            result = simulate(
+                self.tissue, _params(theta), self.t_max(theta), allow_unphysical=True, **self.opts
+            )
         if result.outcome == "failed":
             raise RuntimeError(f"the vertex model failed at the fit's parameters: {result.status}")
         return record(result, capacity=None)
 
-    def cost(self, u, rec) -> float:
-        r, _ = _residuals_and_jacobian(jnp.asarray(u), (self.prob, rec))
-        return 0.5 * float(np.sum(np.asarray(r) ** 2))
+    def evaluate(self, u) -> tuple[np.ndarray, np.ndarray, bool]:
+        """`(r, dr/du, ok)` of `simulate` at `u`: the replay of the current recording where its
+        schedule of events holds there, else of a new recording made at `u` (at most
+        `max_rerecords` of them in a fit; past that, or where the model fails, `ok` is False
+        and the residuals are `_OUTSIDE`, which the solver rejects)."""
+        u = np.asarray(u, dtype=np.float64)
+        if self.rec is not None or self.prob.model != "vertex":
+            r, jac, ok = _evaluate(u, self.prob, self.rec)
+            if ok or self.prob.model != "vertex":
+                return r, jac, ok
+        if self.n_rerecords >= self.max_rerecords:
+            note = f"the schedule kept changing: no new recording after {self.max_rerecords}"
+            self.failures_seen.append(note)
+            if note not in self.failures:
+                self.failures.append(note)
+            return np.full(self.prob.y.size, _OUTSIDE), np.zeros((self.prob.y.size, u.size)), False
+        try:
+            rec = self.record(np.asarray(_natural(jnp.asarray(u), self.prob)))
+        except (RuntimeError, ValueError) as e:  # the model fails or leaves its domain there
+            self.failures_seen.append(str(e))
+            if str(e) not in self.failures:
+                self.failures.append(str(e))
+            return np.full(self.prob.y.size, _OUTSIDE), np.zeros((self.prob.y.size, u.size)), False
+        self.n_rerecords += self.rec is not None  # a start's first recording is not counted
+        self.rec = rec
+        return _evaluate(u, self.prob, rec)
 
-    def solve(self, theta0) -> dict:
-        prob = self.prob
-        theta = np.asarray(theta0, dtype=np.float64)
-        u = _free(theta, prob.names, np.asarray(prob.lo), np.asarray(prob.hi))
-        rec = self.record(theta)
-        status, converged = "ok", False
-        for _ in range(self.max_rerecords + 1):
-            sol = optx.least_squares(
-                _residuals,
-                self.solver,
-                jnp.asarray(u),
-                args=(prob, rec),
-                max_steps=self.max_iterations,
-                throw=False,
-            )
-            self.n_iterations += int(sol.stats["num_steps"])
-            u = np.asarray(sol.value)
-            converged = bool(sol.result == optx.RESULTS.successful)
-            if prob.model != "vertex":
-                break
-            # The solve stays where the recorded schedule holds (a step out of it is rejected),
-            # so it may stop at the edge of that piece of the run. Record again there and try a
-            # Gauss-Newton step across the edge with `simulate`'s own values.
-            rec = self.record(np.asarray(_natural(jnp.asarray(u), prob)))
-            self.n_rerecords += 1
-            crossed = self._cross(u, rec)
-            if crossed is None:
-                break
-            u, rec = crossed
-        else:
-            status = f"the schedule kept changing: stopped after {self.max_rerecords} recordings"
-        if not converged and status == "ok":
-            status = f"Levenberg-Marquardt did not converge: {optx.RESULTS[sol.result]}"
-        theta = np.asarray(_natural(jnp.asarray(u), prob))
-        return dict(
-            u=u, theta=theta, rec=rec, cost=self.cost(u, rec), status=status, converged=converged
+    def _residual_fn(self):
+        """The residuals as Levenberg-Marquardt sees them: each evaluation runs `evaluate`
+        (values and forward-mode Jacobian in one compiled program, about 1.2 replays, and a
+        new recording where the schedule moved) through `jax.pure_callback`, behind a
+        `jax.custom_jvp` whose tangent is that Jacobian. optimistix then compiles only its own
+        loop around the model, which is compiled once; and the solver sees one function, the
+        residuals of `simulate`, whichever recording computed them (`docs/inference.md`,
+        "Fitting")."""
+        n_res, n_par = int(self.prob.y.size), len(self.prob.names)
+        shapes = (
+            jax.ShapeDtypeStruct((n_res,), jnp.float64),
+            jax.ShapeDtypeStruct((n_res, n_par), jnp.float64),
         )
 
-    def _cross(self, u, rec):
-        """A Gauss-Newton step from `u` (valid with `rec`) that lowers the cost once recorded
-        anew, halved up to four times; `None` when there is none (a minimum)."""
+        def host(u):
+            r, jac, _ = self.evaluate(u)
+            self.costs[np.asarray(u, dtype=np.float64).tobytes()] = 0.5 * float(np.sum(r**2))
+            return r, jac
+
+        @jax.custom_jvp
+        def model(u):
+            return jax.pure_callback(host, shapes, u)[0]
+
+        @model.defjvp
+        def model_jvp(primals, tangents):
+            (u,), (du,) = primals, tangents
+            r, jac = jax.pure_callback(host, shapes, u)
+            return r, jac @ du
+
+        return lambda u, args: (model(u), None)  # (residuals, aux) as the solvers take them
+
+    def solve(self, theta0) -> dict:
+        """One Levenberg-Marquardt solve from `theta0`, stepped from Python (optimistix's
+        `init` / `step` / `terminate`) so that it also stops once the cost no longer falls:
+        along a combination the data do not determine the cost is flat to rounding, and
+        optimistix's own test (both the step and the change of the residuals below 1e-6)
+        would let the solver crawl along it for hundreds of steps. The solve stops at the
+        first of: optimistix's test; the last `_STALL` accepted steps together lowering the
+        cost by less than `_FTOL` of the residuals' variance; `max_iterations` steps."""
         prob = self.prob
-        r, jac = (np.asarray(x) for x in _residuals_and_jacobian(jnp.asarray(u), (prob, rec)))
-        cost = 0.5 * float(np.sum(r**2))
-        # Directions the data do not determine (tiny singular values) are left out, and the
-        # step is capped at a factor e in each (log) parameter: a step across a schedule's edge,
-        # not a jump along a flat valley.
-        step = -np.linalg.lstsq(jac, r, rcond=1e-6)[0]
-        if not np.all(np.isfinite(step)):
-            return None
-        step = step / max(1.0, float(np.max(np.abs(step))))
-        for scale in (1.0, 0.5, 0.25, 0.125, 0.0625):
-            u_try = u + scale * step
-            try:
-                rec_try = self.record(np.asarray(_natural(jnp.asarray(u_try), prob)))
-            except (RuntimeError, ValueError):  # the model fails or leaves its domain there
+        theta = np.asarray(theta0, dtype=np.float64)
+        u = jnp.asarray(_free(theta, prob.names, np.asarray(prob.lo), np.asarray(prob.hi)))
+        self.rec = None
+        self.failures, self.failures_seen = [], []
+        solver, fn, options, tags = self.solver, self._fn, {}, frozenset()
+        f_struct = jax.ShapeDtypeStruct((int(prob.y.size),), jnp.float64)
+        state = solver.init(fn, u, None, options, f_struct, None, tags)
+        done, result = self._terminate(y=u, state=state)
+        self.costs = {}
+        costs = [0.5 * float(np.sum(self.evaluate(u)[0] ** 2))]  # of the accepted points
+        failed = [len(self.failures_seen)]  # failed evaluations up to each accepted point
+        stalled = blocked = False
+        # cost * 2 / (n - p) is the residuals' variance s^2: a decrease below _FTOL s^2
+        # moves the estimates by ~sqrt(_FTOL) of a standard error.
+        stall = _FTOL * 2 / max(int(prob.y.size) - len(prob.names), 1)
+        n = 0
+        while not bool(done) and n < self.max_iterations:
+            u_prev = np.asarray(u)
+            u, state, _ = self._step(y=u, state=state)
+            done, result = self._terminate(y=u, state=state)
+            n += 1
+            if np.array_equal(np.asarray(u), u_prev):  # rejected: the damping grows
                 continue
-            self.n_rerecords += 1
-            if self.cost(u_try, rec_try) < cost * (1 - 1e-6) - 1e-12:
-                return u_try, rec_try
-        return None
+            costs.append(self.costs.get(np.asarray(u).tobytes(), costs[-1]))
+            failed.append(len(self.failures_seen))
+            if len(costs) > _STALL and costs[-1 - _STALL] - costs[-1] <= stall * costs[-1]:
+                stalled = True
+                break
+        self.n_iterations += n
+        u = np.asarray(u)
+        r, jac, ok = self.evaluate(u)
+        # Stuck against parameters where the model fails (cells fold, say) rather than at a
+        # minimum: the recent steps were cut short by such points, and a Gauss-Newton step
+        # would still lower the cost by more than 1e-6 of it.
+        k = min(_STALL, len(failed) - 1)
+        if k > 0 and failed[-1] - failed[-1 - k] >= k:
+            g = jac.T @ r
+            predicted = 0.5 * float(g @ (np.linalg.pinv(jac.T @ jac) @ g))
+            blocked = predicted > 1e-6 * 0.5 * float(np.sum(r**2))
+        converged = not blocked and (stalled or (bool(done) and result == optx.RESULTS.successful))
+        status = "ok"
+        if blocked:
+            status = ("stopped at the edge of the parameters where the model can be evaluated, "
+                      f"not at a minimum: {self.failures_seen[-1]}")  # fmt: skip
+        elif not converged:
+            why = optx.RESULTS[result] if bool(done) else f"{self.max_iterations} steps reached"
+            status = f"Levenberg-Marquardt did not converge: {why}"
+        if not ok:
+            status = "the model cannot be evaluated at the optimum: " + "; ".join(self.failures)
+        theta = np.asarray(_natural(jnp.asarray(u), prob))
+        cost = 0.5 * float(np.sum(r**2))
+        return dict(u=u, theta=theta, rec=self.rec, r=r, jac=jac, cost=cost, status=status,
+                    converged=converged and ok)  # fmt: skip
 
 
 def _result(runner, best, data, names, values, model, n_starts, settings) -> FitResult:
-    prob, rec, u = runner.prob, best["rec"], jnp.asarray(best["u"])
-    r, j_u = (np.asarray(x) for x in _residuals_and_jacobian(u, (prob, rec)))
+    prob, u = runner.prob, jnp.asarray(best["u"])
+    r, j_u = best["r"], best["jac"]
     theta = np.asarray(best["theta"])
     # d theta / d u of each fitted coordinate, to put the Jacobian in natural units.
     dtheta = np.asarray(jax.jacfwd(lambda v: _natural(v, prob))(u))
@@ -636,9 +734,9 @@ def _curve(runner, theta, data) -> dict:
     t_model = np.maximum((t_lab - t0) / s, 0.0)
     if prob.model == "vertex":
         # The recording's own settings (its t_max and save grid): no new compilation.
-        res = simulate(
-            runner.tissue, _params(theta), runner.t_max(theta), allow_unphysical=True, **runner.opts
-        )
+        with _on_host():
+            res = simulate(runner.tissue, _params(theta), runner.t_max(theta),
+                           allow_unphysical=True, **runner.opts)  # fmt: skip
         series = {
             "perimeter": np.interp(t_model, res.t, res.wound_perimeter),
             "area": np.interp(t_model, res.t, res.wound_area),

@@ -112,7 +112,7 @@ def plot_tissue(
     ax.legend(
         handles=handles,
         loc="upper center",
-        bbox_to_anchor=(0.5, -0.1),
+        bbox_to_anchor=(0.5, -0.13),
         ncol=5,
         fontsize=7,
         frameon=False,

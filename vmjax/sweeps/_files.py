@@ -1,4 +1,5 @@
-"""Files of a sweep: `runs.csv`, `traces.npz` and `sweep.json`, written as runs complete.
+"""Files of a sweep: `runs.csv`, `traces.npz` and `sweep.json`, written as runs complete, and
+the networks as `tissues/<name>.json`.
 
 Crash safety: each flush first writes the traces of the newly completed runs to a new part
 file (`traces.parts/part-NNNNNN.npz`, atomically renamed into place), then appends their rows
@@ -23,7 +24,16 @@ from .._util import atomic_json, json_default, versions
 from ._grid import run_key
 from ._result import COLUMNS, SweepResult
 
-__all__ = ["SweepWriter", "read_existing", "load_sweep"]
+__all__ = ["SweepWriter", "read_existing", "load_sweep", "tissue_path"]
+
+
+def tissue_path(out, name: str) -> str:
+    """Where a sweep in `out` keeps its network `name`: `tissues/<name>.json` (characters other
+    than letters, digits and `._+-` replaced by `_`)."""
+    import re
+
+    return os.path.join(os.fspath(out), "tissues", re.sub(r"[^A-Za-z0-9._+-]", "_", name) + ".json")
+
 
 _FLOAT = (
     "gamma",
@@ -89,6 +99,15 @@ class SweepWriter:
         atomic_json(os.path.join(self.out, "sweep.json"), self.meta)
         existing = glob.glob(os.path.join(self.parts, "part-*.npz"))
         self.n_parts = 1 + max([int(os.path.basename(p)[5:11]) for p in existing], default=-1)
+
+    def save_tissues(self, named) -> None:
+        """Write each network as `tissues/<name>.json` (the wounded initial tissue), so that a
+        run can be simulated again from the folder (`vmjax animate DIR --run N`)."""
+        os.makedirs(os.path.join(self.out, "tissues"), exist_ok=True)
+        for n in named:
+            path = tissue_path(self.out, n.name)
+            if not os.path.exists(path):
+                n.tissue.save(path)
 
     def append(self, runs: list[int], rows: dict, traces: dict) -> None:
         """Persist the completed `runs` (traces first, then their rows)."""
@@ -212,6 +231,10 @@ def _comparable(config: dict) -> dict:
     # The process index differs between the folders of one sweep; their count must not.
     out = dict(config)
     out["process"] = list(config.get("process", [0, 1]))[1:]
+    if out.get("controller") == "ConstantStepSize":
+        # Fixed-step rows do not depend on the round length (`_kernel.py`): a sweep started
+        # with another `steps_per_round` (the default was 64 before it became 128) resumes.
+        out.pop("steps_per_round", None)
     return out
 
 

@@ -44,6 +44,12 @@ class SweepResult(eqx.Module):
       sqrt(mean A0)) of each run on `t`; NaN after the run stopped.
     - `config`: the sweep's configuration (JSON-able; also written to `sweep.json`).
     - `out`: the output directory, or `None`.
+    - `timing`: where this call's time went (seconds; empty for `load_sweep`): `rounds`,
+      `rounds_s` (inside the jitted rounds, the first one's tracing and compilation
+      included), `host_s` (the host's work around them: set-up, refills, files, and the
+      members that stopped), of which `stops_s` on the `stops` members that stopped on an
+      event or finished (with a fixed step: locating the stop, T1s, fold checks, outcomes),
+      and `total_s`; not written to the files.
     """
 
     table: dict
@@ -52,6 +58,7 @@ class SweepResult(eqx.Module):
     perimeter: np.ndarray
     config: dict
     out: str | None = None
+    timing: dict = eqx.field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.table["run"])

@@ -1,4 +1,10 @@
-"""The jitted round of a sweep: every slot's segment at once, vmapped and sharded over devices."""
+"""The jitted round of a sweep: every slot's integration at once, sharded over the devices.
+
+Two kinds: the fixed-step round (`fixed_round_fn`, explicit Euler: `vmjax.sweeps._kernel`),
+and, for adaptive solvers, a `vmap` of `simulate`'s own diffrax segment (`round_fn`). Both are
+split over the local devices by `jax.shard_map` (each device runs its share of the slots, with
+its own loop trip count and no communication) and cached per configuration.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +16,11 @@ import numpy as np
 from ..dynamics import SegmentConfig, segment_impl
 from ..physics import Params
 from ..topology import TOPOLOGY_FIELDS, Topology
+from ._kernel import FixedStepConfig, fixed_step_round
 
-__all__ = ["round_fn", "ROUND_OUTPUTS"]
+__all__ = ["round_fn", "fixed_round_fn", "replicated", "ROUND_OUTPUTS"]
 
-#: The outputs of a round that the host reads, per member.
+#: The outputs of a (`vmap`) round that the host reads, per member.
 ROUND_OUTPUTS = ("t_end", "y", "obs", "obs_end", "mask", "result", "ok", "budget", "n_steps")
 
 
@@ -23,11 +30,26 @@ def _member_segment(cfg, t_max, l_min, ts, y0, t0, topo, par, close, opn, m0):
     return {k: out[k] for k in ROUND_OUTPUTS}
 
 
+def _sharded(fn, devices, in_specs):
+    """`fn` split over `devices` along the slot axis (`shard_map`; no communication)."""
+    if len(devices) == 1:
+        return fn
+    from jax.sharding import Mesh
+
+    return jax.shard_map(
+        fn,
+        mesh=Mesh(np.array(devices), ("batch",)),
+        in_specs=in_specs,
+        out_specs=jax.P("batch"),
+        check_vma=False,
+    )
+
+
 # A handful of configurations per process at most (one per solver, capacity and layout); the
 # bound keeps a long-lived process that sweeps many setups from holding every compilation.
 @functools.lru_cache(maxsize=16)
 def round_fn(cfg: SegmentConfig, n_cells: int, devices: tuple, shared: bool):
-    """The jitted round: vmap of one member's segment, sharded over `devices` by `shard_map`.
+    """The jitted round of an adaptive solver: vmap of one member's segment.
 
     With `shared`, one topology (unbatched) serves every member, and the forces take the
     faster batch-last layout (`vmjax.physics.shared_forces`).
@@ -45,17 +67,24 @@ def round_fn(cfg: SegmentConfig, n_cells: int, devices: tuple, shared: bool):
         )
         return f(topo, y0, t0, par, close, opn, m0)
 
-    if len(devices) > 1:
-        from jax.sharding import Mesh
-        from jax.sharding import PartitionSpec as P
+    rep, bat = jax.P(), jax.P("batch")
+    specs = (rep, rep, rep, rep if shared else bat) + (bat,) * 6
+    return jax.jit(_sharded(batch, devices, specs))
 
-        mesh = Mesh(np.array(devices), ("batch",))
-        rep, bat = P(), P("batch")
-        batch = jax.shard_map(
-            batch,
-            mesh=mesh,
-            in_specs=(rep, rep, rep, rep if shared else bat) + (bat,) * 6,
-            out_specs=bat,
-            check_vma=False,
-        )
-    return jax.jit(batch)
+
+@functools.lru_cache(maxsize=16)
+def fixed_round_fn(cfg: FixedStepConfig, solver, controller, devices: tuple):
+    """The jitted fixed-step round over every slot (`vmjax.sweeps._kernel.fixed_step_round`):
+    a function of `(scalars, topology, y, state, ctrl, fresh)`, slots first (the topology's
+    leaves too unless `cfg.shared`), returning the kernel's outputs, slots first."""
+    kernel = fixed_step_round(cfg, solver, controller)
+    rep, bat = jax.P(), jax.P("batch")
+    specs = (rep, rep if cfg.shared else bat, bat, bat, bat, bat)
+    return jax.jit(_sharded(kernel, devices, specs))
+
+
+def replicated(devices: tuple):
+    """The sharding of an input every device reads whole (a shared topology)."""
+    from jax.sharding import Mesh, NamedSharding
+
+    return NamedSharding(Mesh(np.array(devices), ("batch",)), jax.P())

@@ -1,11 +1,14 @@
 """The slots of a sweep: each holds one run (a `Member`), all of them share the round's buffers.
 
 A `SlotPool` owns the batched host buffers that one jitted round reads (positions, times,
-topologies, parameters, event levels) and the members that fill them. Between rounds, `advance`
-takes a member's round output: it records the trace, acts on the event (through the same
-`after_segment` as `simulate`) and says whether the run is done; the pool then frees or reloads
-the slot. Shapes never change, so nothing recompiles, except when a wound outgrows the wound
-capacity (doubled once, for every slot).
+topologies, parameters, event levels, and for the fixed-step round the step controller's
+state) and the members that fill them. Between rounds, `advance` (adaptive round) or
+`advance_fixed` (fixed-step round) takes a member's round output: it records the trace, acts on
+the event (through the same `after_segment` as `simulate`) and says whether the run is done;
+the pool then frees or reloads the slot. After a fixed-step round the pool's buffers hold every
+member's state (`SlotPool.store`), so a member that merely goes on costs no host work. Shapes
+never change, so nothing recompiles, except when a wound outgrows the wound capacity (doubled
+once, for every slot).
 """
 
 from __future__ import annotations
@@ -18,9 +21,18 @@ import numpy as np
 from .._results import RESULTS, failure_status
 from ..dynamics import OutcomeState, RunOptions, after_segment, check_folds
 from ..topology import TOPOLOGY_FIELDS, Capacity, Network, TopologyError, pad_to, remodel
+from ._events import locate_stop, record_track, wound_obs
 from ._grid import NamedTissue
 
-__all__ = ["Member", "SlotPool", "advance", "batch_capacity", "new_member", "template"]
+__all__ = [
+    "Member",
+    "SlotPool",
+    "advance",
+    "advance_fixed",
+    "batch_capacity",
+    "new_member",
+    "template",
+]
 
 
 @dataclasses.dataclass
@@ -48,6 +60,11 @@ class Member:
     reload: bool = False
     stalled: int = 0  # consecutive rounds that ended where they began
     topo_id: tuple = ()  # ("tissue", index, t1) until the run's first T1, then ("own", run)
+    # Fixed-step rounds: the next trace grid index to record, and whether a new segment (a
+    # fresh step controller) starts at `t` (at the start and after every event).
+    k_next: int = 1
+    fresh: bool = True
+    wound_scale: float = 1.0  # 1 / sqrt(mean A0): the unit of the wound's perimeter
 
 
 def batch_capacity(named: list[NamedTissue]) -> Capacity:
@@ -96,6 +113,7 @@ def template(nt: NamedTissue, t1: bool, opts: RunOptions, caps: Capacity) -> dic
     fixed = np.array(tissue.fixed, dtype=bool)
     m = (tissue.wound_area(), tissue.wound_perimeter())
     return dict(
+        obs0=np.array(net.wound_measures(x)),  # the trace at t = 0 (after the remodel)
         net=net,
         x=x,
         events=events,
@@ -125,11 +143,12 @@ def new_member(tpl: dict, spec, opts: RunOptions, n_t: int) -> Member:
         st=st,
         area0=tpl["area0"],
         perim0=tpl["perim0"],
-        trace=np.full((n_t, 2), np.nan),
+        trace=np.concatenate([tpl["obs0"][None], np.full((n_t - 1, 2), np.nan)]),
         events=list(tpl["events"]),
         n_t1=sum(1 for e in tpl["events"] if e[1] == "t1"),
         arrays=tpl["arrays"],
         topo_id=("tissue", spec["tissue_index"], bool(spec["t1"])),
+        wound_scale=float(tpl["arrays"]["wound_scale"]),
     )
 
 
@@ -139,19 +158,27 @@ class SlotPool:
     A free slot idles at `t0 = t_max` (zero steps).
     """
 
-    def __init__(self, n_slots: int, caps: Capacity, opts: RunOptions):
+    def __init__(self, n_slots: int, caps: Capacity, opts: RunOptions, ctrl=None, t_grid=None):
         np_dtype = opts.np_dtype
+        self.t_grid = t_grid
         self.n_slots, self.caps, self.opts = n_slots, caps, opts
         self.members: list[Member | None] = [None] * n_slots
         self.y = np.zeros((n_slots, 2, caps.vertices), dtype=np_dtype)
-        self.t0 = np.full(n_slots, opts.t_max, dtype=np_dtype)
         self.topo: dict = {k: None for k in TOPOLOGY_FIELDS}
-        self.par = np.zeros((n_slots, 4), dtype=np_dtype)
-        self.par[:, 3] = 1.0
-        self.close = np.full(n_slots, -np.inf, dtype=np_dtype)
-        self.opn = np.full(n_slots, np.inf, dtype=np_dtype)
-        self.m0 = np.ones(n_slots, dtype=np_dtype)
+        # Per slot: time, next step end (fixed-step rounds), closure and opening levels,
+        # measure scale, (gamma, p0, lambda_w, k); one array, columns as views.
+        self.state = np.zeros((n_slots, 9), dtype=np_dtype)
+        self.t0, self.t_next = self.state[:, 0], self.state[:, 1]
+        self.close, self.opn, self.m0 = self.state[:, 2], self.state[:, 3], self.state[:, 4]
+        self.par = self.state[:, 5:9]
+        self.t0[:], self.t_next[:] = opts.t_max, opts.t_max
+        self.close[:], self.opn[:], self.m0[:], self.par[:, 3] = -np.inf, np.inf, 1.0, 1.0
         self.wound_grown = False  # the wound capacity grew: templates are stale
+        # Fixed-step rounds (`ctrl`: the step controller's state, a pytree of (n_slots,) leaves):
+        # the buffers then hold the members' current state between rounds.
+        self.fixed = ctrl is not None
+        self.ctrl = ctrl
+        self.fresh = np.ones(n_slots, dtype=bool)
 
     def active(self) -> list[Member]:
         return [m for m in self.members if m is not None]
@@ -175,6 +202,42 @@ class SlotPool:
         s = mem.spec
         self.par[i] = (s["gamma"], s["p0"], s["lambda_w"], 1.0)
         self.close[i], self.opn[i], self.m0[i] = mem.st.close_level, mem.st.open_level, mem.m0
+        self.fresh[i] = mem.fresh
+
+    def store(self, res: dict) -> None:
+        """Take a fixed-step round's state of every slot (positions, times, controller) and
+        record the members' traces over the steps it accepted (`record_track`)."""
+        self.y[...] = res["y"]
+        self.t0[...] = res["times"][:, 0]
+        self.t_next[...] = res["times"][:, 2]
+        self.fresh[...] = False
+        for a, b in zip(jax.tree.leaves(self.ctrl), jax.tree.leaves(res["ctrl"])):
+            a[...] = b
+        slots = [i for i, m in enumerate(self.members) if m is not None]
+        if not slots:
+            return
+        mems = [self.members[i] for i in slots]
+        times, flags = res["times"][slots], res["flags"][slots]
+        # A member stopped on a condition records its last step up to the stop only (host).
+        t_to = np.where(flags[:, 1] > 0, times[:, 1], times[:, 0])
+        obs, count = record_track(
+            res["track_t"][slots],
+            res["track_w"][slots],
+            flags[:, 5],
+            np.array([m.t for m in mems]),
+            t_to,
+            np.array([m.k_next for m in mems]),
+            self.t_grid,
+            np.array([m.wound_scale for m in mems]),
+        )
+        for j, m in enumerate(mems):
+            if count[j]:
+                m.trace[m.k_next : m.k_next + count[j]] = obs[j, : count[j]]
+                m.k_next += int(count[j])
+
+    def positions(self, i: int, mem: Member) -> np.ndarray:
+        """Slot `i`'s positions `(V, 2)` (float64; fixed vertices exactly in place)."""
+        return _positions(self.y[i], mem)
 
     def free(self, i: int) -> None:
         self.members[i] = None
@@ -187,6 +250,8 @@ class SlotPool:
         self.topo = {k: None for k in TOPOLOGY_FIELDS}
         for j, m in enumerate(self.members):
             if m is not None:
+                if self.fixed:  # the members' positions are in the buffers
+                    m.x = self.positions(j, m)
                 m.net.set_capacity(self.caps)
                 m.arrays = None
                 self.load(j, m)
@@ -230,6 +295,75 @@ def advance(mem: Member, i: int, res: dict, t_grid: np.ndarray, opts: RunOptions
     if mem.st.outcome == "failed":
         mem.done = True
         return
+    _act(mem, mask, t_start, t_end, opts)
+
+
+def advance_fixed(mem: Member, i: int, res: dict, pool: SlotPool, opts: RunOptions) -> bool:
+    """Take slot `i`'s output of a fixed-step round (after `SlotPool.store`): record the
+    trace; for a member stopped by a condition (located exactly on its last step by
+    `locate_stop`), at `t_max`, diverged or over its step budget, act as `advance` does.
+
+    **Returns:** whether the slot needs the host (done, or to be loaded again).
+    """
+    mem.done, mem.reload = False, False
+    flags = res["flags"][i]
+    mem.n_steps += int(flags[0])
+    mem.fresh = False
+    t_start, mem.t = mem.t, float(res["times"][i, 0])
+    stopped = bool(flags[1])
+    finite = bool(res["finite"][i])
+    at_end = mem.t >= opts.t_max * (1 - 1e-12)
+    if not (stopped or at_end or not finite or mem.n_steps > opts.max_steps):
+        return False  # goes on: its state stays in the pool's buffers
+    mem.x = _positions(res["y"][i], mem)
+    if not finite:
+        mem.st.fail(RESULTS.diverged)
+        mem.done = True
+        return True
+    mask = np.zeros(4, dtype=bool)
+    if stopped:
+        levels = (mem.st.close_level, mem.st.open_level, mem.m0)
+        met = flags[2:5] > 0
+        stop = locate_stop(
+            mem.net,
+            _positions(res["y_prev"][i], mem),
+            mem.x,
+            float(res["times"][i, 1]),
+            mem.t,
+            levels,
+            opts.l_min,
+            opts.measure,
+            bool(mem.spec["t1"]) and bool(met[1]),
+            opts.watch_folds and bool(met[2]),
+            opts.np_dtype,
+            wound=bool(met[0]),
+        )
+        # The grid points of the last step up to the stop, on the step's interpolant.
+        t_grid = pool.t_grid
+        x_a = _positions(res["y_prev"][i], mem)
+        while mem.k_next < len(t_grid) and t_grid[mem.k_next] <= stop.t:
+            c = stop.coeff(t_grid[mem.k_next])
+            mem.trace[mem.k_next] = wound_obs(mem.net, x_a + c * (mem.x - x_a))
+            mem.k_next += 1
+        mem.t, mem.x, mask = stop.t, stop.x, stop.mask
+        mem.last_ratio = wound_obs(mem.net, mem.x)[opts.k_measure] / mem.m0
+    else:
+        mem.last_ratio = wound_obs(mem.net, mem.x)[opts.k_measure] / mem.m0
+    _act(mem, mask, t_start, mem.t, opts)
+    mem.fresh = True  # a new segment after an event (as `simulate`'s)
+    return True
+
+
+def _positions(y, mem: Member) -> np.ndarray:
+    """A slot's positions `(2, V_cap)` as the member's `(V, 2)` float64 (fixed vertices
+    exactly in place)."""
+    x = np.array(y[:, : len(mem.x)], dtype=np.float64).T.copy()
+    x[mem.pinned] = mem.x_fixed
+    return x
+
+
+def _act(mem: Member, mask, t_start: float, t_end: float, opts: RunOptions) -> None:
+    """Act on what stopped a member's round (its T1s, outcome, folds) and decide if done."""
     ops: list = []
     if mask.any():
         after_segment(

@@ -2,13 +2,13 @@
 
 The host keeps a fixed number of *slots* (a multiple of the number of devices). Each slot holds
 one run: its own network, positions, time and outcome bookkeeping (`vmjax.sweeps._slots`). A
-*round* is one jitted call that integrates every slot by a vmapped `diffrax.diffeqsolve` of at
-most `steps_per_round` steps, each member with its own time, events (closure, opening, T1
-candidate) and topology values; the force evaluation of the whole batch is fused into one
-disjoint network (`vmjax.physics.batched_forces`). Between rounds the host performs the members'
-T1s, records finished runs (written to disk as they complete) and refills their slots from the
-queue, so that finished members stop costing work and array shapes never change (no
-recompilation).
+*round* is one jitted call over every slot, split over the devices: with the default explicit
+Euler, the fixed-step round of `vmjax.sweeps._kernel` (a `while_loop` of diffrax's Euler step
+over the whole batch, the stop conditions checked every step); with an adaptive solver, a
+vmapped `diffrax.diffeqsolve` of `simulate`'s segment. Between rounds the host acts on the
+members that stopped (their exact stop, T1s, folds, outcomes), records finished runs (written
+to disk as they complete) and refills their slots from the queue, so that finished members
+stop costing work and array shapes never change (no recompilation).
 """
 
 from __future__ import annotations
@@ -33,11 +33,13 @@ from ..dynamics import (
     SegmentConfig,
     final_outcome,
 )
+from ..topology import TOPOLOGY_FIELDS
 from ._files import SweepWriter, read_existing
 from ._grid import expand_grid, grid_values, named_tissues, tissue_hash
+from ._kernel import FixedStepConfig, clip_floor
 from ._result import COLUMNS, SweepResult
-from ._round import round_fn
-from ._slots import SlotPool, advance, batch_capacity, new_member, template
+from ._round import fixed_round_fn, replicated, round_fn
+from ._slots import SlotPool, advance, advance_fixed, batch_capacity, new_member, template
 
 __all__ = ["sweep"]
 
@@ -59,7 +61,7 @@ def sweep(
     open_ratio: float = 2.0,
     measure: Literal["area", "perimeter"] = "area",
     slots: int | None = None,
-    steps_per_round: int = 64,
+    steps_per_round: int | None = None,
     max_steps: int = 200_000,
     devices=None,
     out: str | os.PathLike | None = None,
@@ -94,10 +96,12 @@ def sweep(
       diffrax solver or a `(solver, controller)` pair (adaptive members keep their own steps).
     - `dt`, `rtol`, `atol`: Euler's step; adaptive solvers' tolerances (as for `simulate`).
     - `save_every`: spacing of the trace grid (tau_mu).
-    - `slots`: runs integrated at once (default 32 per device, at most the number of runs);
-      rounded up to a multiple of the number of devices.
-    - `steps_per_round`: solver steps per jitted round; a member that stops on an event waits at
-      most this long for the round to end.
+    - `slots`: runs integrated at once (default 16 per device with `"euler"`, 32 with an
+      adaptive solver; at most the number of runs); rounded up to a multiple of the number of
+      devices.
+    - `steps_per_round`: solver steps per jitted round at most (default 128 with `"euler"`,
+      whose rounds also end once half of a device's members have stopped, and 64 with an
+      adaptive solver, whose members restart their step-size control at round boundaries).
     - `max_steps`: step limit of one run; a run that reaches it is recorded as failed.
     - `devices`: the JAX devices to shard the batch over (default: all local devices; on a CPU
       set `jax.config.update("jax_num_cpu_devices", N)` right after `import jax`, as
@@ -119,6 +123,7 @@ def sweep(
     options, or an `out` directory holding a different sweep. A failing member (NaN, step
     limit, topology error) does not raise: its row has outcome `"failed"` and a `status`.
     """
+    t_start = time.perf_counter()
     named = named_tissues(tissues)
     runs = expand_grid(grid, named, bool(t1))
     opts = RunOptions.create(
@@ -143,6 +148,8 @@ def sweep(
     for name in ("gamma", "p0", "lambda_w"):
         for v in sorted({r[name] for r in runs}):
             check(name, v, unphysical=opts.allow_unphysical)
+    if steps_per_round is None:
+        steps_per_round = 128 if _fixed_step(opts) else 64
     steps_per_round = check("steps_per_round", steps_per_round)
     if isinstance(opts.solver, diffrax.AbstractImplicitSolver):
         raise ValueError(
@@ -172,22 +179,33 @@ def sweep(
         if resume:
             done_rows, done_traces = read_existing(out, config, runs)
         writer = SweepWriter(out, config, t_grid, fresh=not resume)
+        writer.save_tissues(named)
     todo = [r for r in mine if r["run"] not in done_rows]
 
-    n_slots = _n_slots(slots, len(devices), len(todo))
+    n_slots = _n_slots(slots, len(devices), len(todo), _fixed_step(opts))
     _resources(named, mine, todo, n_slots, len(devices), opts, len(t_grid))
     bar = _SweepBar(len(mine), len(mine) - len(todo), progress)
     for row in done_rows.values():
         bar.record(row["outcome"], update=False)
+    timing = dict(rounds=0, rounds_s=0.0, stops=0, stops_s=0.0)
     try:
         if todo:
             runner = _Runner(named, todo, n_slots, devices, opts, steps_per_round, t_grid)
             runner.run(writer, done_rows, done_traces, bar, float(flush_every))
+            timing.update(
+                rounds=runner.n_rounds,
+                rounds_s=runner.round_s,
+                stops=runner.n_events,
+                stops_s=runner.events_s,
+            )
     finally:
         bar.close()
     if writer is not None:
         writer.finish(done_rows, done_traces)
-    return _result(done_rows, done_traces, t_grid, config, out)
+    result = _result(done_rows, done_traces, t_grid, config, out, timing)
+    total = time.perf_counter() - t_start
+    timing.update(host_s=total - timing["rounds_s"], total_s=total)
+    return result
 
 
 def _resources(named, mine, todo, n_slots, n_dev, opts: RunOptions, n_t: int) -> None:
@@ -201,15 +219,16 @@ def _resources(named, mine, todo, n_slots, n_dev, opts: RunOptions, n_t: int) ->
     warn_if_long(seconds, f"this sweep of {len(todo)} runs")
 
 
-def _n_slots(slots, n_dev: int, n_todo: int) -> int:
-    """Runs integrated at once: 32 per device by default, at most the runs to do, rounded up
-    to a multiple of the number of devices."""
-    n_slots = 32 * n_dev if slots is None else check("slots", slots)
+def _n_slots(slots, n_dev: int, n_todo: int, fixed: bool) -> int:
+    """Runs integrated at once: by default 16 per device for the fixed-step round (where a
+    batch of 16 costs the least per member and step on a CPU, `docs/sweep.md`) and 32 for the
+    adaptive one; at most the runs to do, rounded up to a multiple of the number of devices."""
+    n_slots = (16 if fixed else 32) * n_dev if slots is None else check("slots", slots)
     n_slots = max(1, min(n_slots, n_todo))
     return int(math.ceil(n_slots / n_dev) * n_dev)
 
 
-def _result(done_rows, done_traces, t_grid, config, out) -> SweepResult:
+def _result(done_rows, done_traces, t_grid, config, out, timing) -> SweepResult:
     order = sorted(done_rows)
     table = {c: np.array([done_rows[i][c] for i in order]) for c in COLUMNS}
     if not order:
@@ -222,6 +241,7 @@ def _result(done_rows, done_traces, t_grid, config, out) -> SweepResult:
         perimeter=traces[:, :, 1],
         config=config,
         out=None if out is None else os.fspath(out),
+        timing=timing,
     )
 
 
@@ -305,27 +325,50 @@ class _Runner:
 
     def __init__(self, named, todo, n_slots, devices, opts: RunOptions, steps_per_round, t_grid):
         self.named, self.devices, self.opts, self.t_grid = named, tuple(devices), opts, t_grid
-        self.pool = SlotPool(n_slots, batch_capacity(named), opts)
-        self.cfg = SegmentConfig(
-            solver=opts.solver,
-            controller=opts.controller,
-            dt0=opts.dt,
-            max_steps=int(steps_per_round),
-            measure=opts.measure,
-            use_t1=any(r["t1"] for r in todo),
-            watch_wound=True,
-            n_snapshots=0,
-            batched=True,
-            save_energy=False,
-            watch_folds=opts.watch_folds,
-        )
+        self.steps_per_round = int(steps_per_round)
+        use_t1 = any(r["t1"] for r in todo)
         np_dtype = opts.np_dtype
         n_t = len(t_grid)
         n_pad = max(16, 1 << int(np.ceil(np.log2(n_t))))
-        self.j_ts = np.full(n_pad, opts.t_max, dtype=np_dtype)
-        self.j_ts[:n_t] = t_grid
+        # The fixed-step round (explicit Euler) or, for adaptive solvers, a vmap of simulate's
+        # diffrax segment.
+        self.fixed = _fixed_step(opts)
+        ctrl = None
+        if self.fixed:
+            self.kcfg = dict(
+                dt=opts.dt,
+                steps=self.steps_per_round,
+                measure=opts.measure,
+                use_t1=use_t1,
+                watch_folds=opts.watch_folds,
+            )
+            self.scalars = np.array(
+                [opts.t_max, clip_floor(opts.t_max, np_dtype), opts.l_min, 0.0], dtype=np_dtype
+            )
+            with jax.enable_x64(np_dtype == np.float64):
+                ctrl = _controller_state(opts, n_slots)
+        else:
+            self.cfg = SegmentConfig(
+                solver=opts.solver,
+                controller=opts.controller,
+                dt0=opts.dt,
+                max_steps=self.steps_per_round,
+                measure=opts.measure,
+                use_t1=use_t1,
+                watch_wound=True,
+                n_snapshots=0,
+                batched=True,
+                save_energy=False,
+                watch_folds=opts.watch_folds,
+            )
+            self.j_ts = np.full(n_pad, opts.t_max, dtype=np_dtype)
+            self.j_ts[:n_t] = t_grid
+        self.pool = SlotPool(n_slots, batch_capacity(named), opts, ctrl, t_grid)
         self.queue = _longest_first(named, todo)
         self.templates: dict = {}
+        self.shared_topo: tuple = (None, None)  # (topo_id, device arrays)
+        self.n_rounds, self.round_s = 0, 0.0  # rounds run, seconds in them (`timing`)
+        self.n_events, self.events_s = 0, 0.0  # stopped members acted on, seconds on them
 
     def _member(self, spec):
         key = (spec["tissue_index"], bool(spec["t1"]))
@@ -351,7 +394,10 @@ class _Runner:
             with jax.enable_x64(self.opts.np_dtype == np.float64):
                 self._refill()
                 while self.pool.active():
-                    self._round()
+                    if self.fixed:
+                        self._fixed_round()
+                    else:
+                        self._round()
                     self._refill()
                     now = time.monotonic()
                     if self.pending and now - last_flush >= flush_every:
@@ -365,6 +411,7 @@ class _Runner:
         pool, opts = self.pool, self.opts
         shared, leaves = pool.round_inputs()
         fn = round_fn(self.cfg, pool.caps.cells, self.devices, shared)
+        t = time.perf_counter()
         res = fn(
             np.asarray(opts.t_max, dtype=opts.np_dtype),
             np.asarray(opts.l_min, dtype=opts.np_dtype),
@@ -378,6 +425,7 @@ class _Runner:
             pool.m0,
         )
         res = jax.device_get(res)
+        self.n_rounds, self.round_s = self.n_rounds + 1, self.round_s + time.perf_counter() - t
         for i, mem in enumerate(pool.members):
             if mem is None:
                 continue
@@ -389,6 +437,50 @@ class _Runner:
                 mem.arrays = None
                 mem.topo_id = ("own", mem.spec["run"])
             pool.load(i, mem)
+
+    def _fixed_round(self) -> None:
+        """One fixed-step round over every slot; only the members that stopped (on a
+        condition, at t_max, or failing) need the host afterwards."""
+        pool = self.pool
+        shared, leaves = pool.round_inputs()
+        cfg = FixedStepConfig(
+            **self.kcfg,
+            n_cells=pool.caps.cells,
+            n_vertices=pool.caps.vertices,
+            shared=shared,
+        )
+        fn = fixed_round_fn(cfg, self.opts.solver, self.opts.controller, self.devices)
+        # The round ends once half of a device's slots wait for the host (against a quarter,
+        # with 64 steps at most: ~15% faster on the Fig. 4a grid, `docs/sweep.md`).
+        self.scalars[3] = max(1, pool.n_slots // len(self.devices) // 2)
+        if shared:  # kept on the devices while the batch shares it
+            key = (pool.active()[0].topo_id, pool.caps)
+            if self.shared_topo[0] != key:
+                topo = dict(zip(TOPOLOGY_FIELDS, leaves))
+                self.shared_topo = (key, jax.device_put(topo, replicated(self.devices)))
+            topo = self.shared_topo[1]
+        else:
+            topo = dict(zip(TOPOLOGY_FIELDS, leaves))
+        t = time.perf_counter()
+        res = jax.device_get(fn(self.scalars, topo, pool.y, pool.state, pool.ctrl, pool.fresh))
+        self.n_rounds, self.round_s = self.n_rounds + 1, self.round_s + time.perf_counter() - t
+        res["finite"] = np.isfinite(res["y"]).all(axis=(1, 2))
+        pool.store(res)
+        for i, mem in enumerate(pool.members):
+            t = time.perf_counter()
+            if mem is None or not advance_fixed(mem, i, res, pool, self.opts):
+                continue
+            if mem.done:
+                self._finish(i, mem)
+            else:
+                if mem.reload:
+                    mem.arrays = None
+                    mem.topo_id = ("own", mem.spec["run"])
+                pool.load(i, mem)
+            self.n_events, self.events_s = (
+                self.n_events + 1,
+                self.events_s + time.perf_counter() - t,
+            )
 
     def _finish(self, i: int, mem) -> None:
         row, trace = _row(mem, self.opts)
@@ -411,6 +503,20 @@ class _Runner:
         if self.writer is not None and self.pending:
             self.writer.append(self.pending, self.done_rows, self.done_traces)
             self.pending.clear()
+
+
+def _fixed_step(opts: RunOptions) -> bool:
+    """Whether the sweep's rounds are the fixed-step kernel (explicit Euler, a constant step)."""
+    return opts.fixed_step and isinstance(opts.solver, diffrax.Euler)
+
+
+def _controller_state(opts: RunOptions, n: int):
+    """Host buffers for the step controller's state of `n` slots (its pytree, `(n,)` leaves)."""
+    struct = jax.eval_shape(
+        lambda t: opts.controller.init(None, t, opts.t_max, None, opts.dt, None, None, None)[1],
+        jax.ShapeDtypeStruct((n,), opts.np_dtype),
+    )
+    return jax.tree.map(lambda s: np.zeros((n,), s.dtype), struct)
 
 
 _SPEC_COLUMNS = ("run", "gamma", "p0", "lambda_w", "tissue", "seed", "wound_cells", "t1")

@@ -33,6 +33,15 @@ if TYPE_CHECKING:
 #: Shading of the regimes I, II, IIIa, IIIb: warm where the wound stays open, cool where it closes.
 REGIME_COLORS: tuple[str, ...] = ("#f4a582", "#fee08b", "#92c5de", "#d9eef7")
 
+#: What each regime means, in a few words, for the legend (`vmjax.theory.regime` has the
+#: conditions): the fate of a wound started at $p_W(0)$ under $dp_W/d\tau = -dF/dp_W$.
+REGIME_CAPTIONS: tuple[str, ...] = (
+    r"I: the wound opens ($\lambda_W \leq \lambda_\mathrm{clo}$)",
+    "II: partial closure (stops at a smaller size)",
+    r"IIIa: closes (a single minimum of F, at $p_W \leq 0$)",
+    "IIIb: closes (starts below the energy barrier)",
+)
+
 
 def _check_range(name: str, lo: float, hi: float) -> tuple[float, float]:
     lo, hi = float(lo), float(hi)
@@ -112,8 +121,20 @@ def _draw_diagram(ax: "Axes", data: dict[str, Any], *, legend: bool, printed_eq1
     norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5, 3.5], cmap.N)
     p0, lam = data["p0"], data["lambda_w"]
     ax.pcolormesh(p0, lam, data["regime"], cmap=cmap, norm=norm, shading="nearest")
-    ax.plot(p0, data["lambda_clo"], color="k", lw=1.5, label=r"$\lambda_\mathrm{clo}$ (Eq. 10)")
-    ax.plot(p0, data["lambda_bif"], color="C0", lw=1.5, label=r"$\lambda_\mathrm{bif}$ exact")
+    ax.plot(
+        p0,
+        data["lambda_clo"],
+        color="k",
+        lw=1.5,
+        label=r"$\lambda_\mathrm{clo}$ (Eq. 10): closure threshold",
+    )
+    ax.plot(
+        p0,
+        data["lambda_bif"],
+        color="C0",
+        lw=1.5,
+        label=r"$\lambda_\mathrm{bif}$ (exact): one minimum of F above it",
+    )
     ax.plot(
         p0,
         data["lambda_bif_leading_order"],
@@ -129,25 +150,74 @@ def _draw_diagram(ax: "Axes", data: dict[str, Any], *, legend: bool, printed_eq1
             color="0.4",
             lw=1.0,
             ls=":",
-            label="Eq. 11 as printed",
+            label="Eq. 11 as printed (wrong)",
         )
     lo = lam[0]
-    ax.plot([data["p0_bif"]], [lo], "o", color="C0", ms=5, clip_on=False, zorder=5)
-    ax.plot([data["p0_bif_first_order"]], [lo], "x", color="C3", ms=6, clip_on=False, zorder=5)
+    ax.plot(
+        [data["p0_bif"]],
+        [lo],
+        "o",
+        color="C0",
+        ms=5,
+        clip_on=False,
+        zorder=5,
+        label=r"$p_{0,\mathrm{bif}}$: the double well ends at $\lambda_W = 0$",
+    )
+    ax.plot(
+        [data["p0_bif_first_order"]],
+        [lo],
+        "x",
+        color="C3",
+        ms=6,
+        clip_on=False,
+        zorder=5,
+        label=r"$p_{0,\mathrm{bif}}$ to first order (Eq. 9)",
+    )
     star_lambda = np.interp(data["p0_star"], p0, data["lambda_clo"])
-    ax.plot([data["p0_star"]], [star_lambda], "*", color="k", ms=8, zorder=5)
+    ax.plot(
+        [data["p0_star"]],
+        [star_lambda],
+        "*",
+        color="k",
+        ms=8,
+        zorder=5,
+        label=r"$p_0^*$: $\lambda_\mathrm{bif}$ touches $\lambda_\mathrm{clo}$ (II begins)",
+    )
     ax.set_xlim(p0[0], p0[-1])
     ax.set_ylim(lam[0], lam[-1])
-    ax.set_xlabel(r"$p_0$")
-    ax.set_ylabel(r"$\lambda_W$")
+    ax.set_xlabel(r"target shape index $p_0$")
+    ax.set_ylabel(r"wound tension $\lambda_W$")
     if legend:
-        from matplotlib.patches import Patch
+        ax.legend(
+            handles=_legend_handles(ax, 2),
+            fontsize="x-small",
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.14),
+            ncols=2,
+            frameon=False,
+        )
 
-        handles, _ = ax.get_legend_handles_labels()
-        patches = [
-            Patch(color=c, label=name) for c, name in zip(REGIME_COLORS, REGIME_NAMES, strict=True)
-        ]
-        ax.legend(handles=handles + patches, fontsize="x-small", loc="upper right", ncols=2)
+
+def _legend_handles(ax: "Axes", ncols: int) -> list:
+    """The diagram's legend, column by column (as a legend fills them): the curves, the markers
+    and one captioned patch per regime, each group padded with blanks so that the regimes
+    make a column of their own (with 3 columns the curves and markers each make one too)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles, _ = ax.get_legend_handles_labels()
+    markers = [h for h in handles if isinstance(h, Line2D) and h.get_linestyle() == "None"]
+    curves = [h for h in handles if h not in markers]
+    patches = [
+        Patch(facecolor=c, edgecolor="0.6", lw=0.5, label=caption)
+        for c, caption in zip(REGIME_COLORS, REGIME_CAPTIONS, strict=True)
+    ]
+    groups = [curves, markers, patches] if ncols >= 3 else [curves + markers, patches]
+    rows = max(len(g) for g in groups)
+    out: list = []
+    for g in groups:
+        out += g + [Line2D([], [], ls="none", label="") for _ in range(rows - len(g))]
+    return out
 
 
 def plot_regime_diagram(
@@ -175,6 +245,15 @@ def plot_regime_diagram(
     p_{0,\mathrm{bif}}$: of width $\approx p_{0,\mathrm{crit}} (3/2 + 6\rho/\gamma) N_W \epsilon$,
     a thin sliver for $N_W = 1$.
 
+    The legend (below the axes) says what each regime is (`REGIME_CAPTIONS`): I, the wound
+    opens ($\lambda_W \leq \lambda_\mathrm{clo}$); II, it closes partially, to the positive
+    minimum of $F$ below $p_W(0)$; IIIa, it closes, $F$ having a single minimum (at
+    $p_W \leq 0$, beyond the bifurcation); IIIb, it closes although $F$ has a second minimum,
+    since it starts below the energy barrier. And what the markers are: the dot, the exact
+    $p_{0,\mathrm{bif}}$, where the double well of $F$ at $\lambda_W = 0$ becomes a single
+    well; the cross, its first-order form (Eq. 9); the star, $p_0^*$, where
+    $\lambda_\mathrm{bif}$ touches $\lambda_\mathrm{clo}$ and regime II begins.
+
     **Arguments:**
 
     - `ax`: the matplotlib `Axes` to draw on; a new figure's if `None`.
@@ -185,7 +264,7 @@ def plot_regime_diagram(
     - `resolution`: grid points along each axis.
     - `inset`: add a zoom on the regime II sliver; default when $N_W < 5$.
     - `printed_eq11`: also draw Eq. 11 as printed.
-    - `legend`: draw the legend.
+    - `legend`: draw the legend, below the axes.
     - `gamma`, `n_cells`, `rho`, `rho_w`: as for [`vmjax.theory.regime`][].
 
     **Returns:**
@@ -202,7 +281,7 @@ def plot_regime_diagram(
         top = float(lambda_clo(p0_range[0], **params))
         lambda_range = (0.0, 1.5 * top if top > 0 else 1.0)
     data = regime_diagram_data(p0_range, lambda_range, resolution=resolution, **params)
-    ax = new_axes(ax, figsize=(5.0, 4.0))
+    ax = new_axes(ax, figsize=(6.0, 6.0) if legend else (5.0, 4.0))
     _draw_diagram(ax, data, legend=legend, printed_eq11=printed_eq11)
     ax.set_title(rf"$N_W = {n_wound:g}$, $N_C = {n_cells:g}$, $\gamma = {gamma:g}$")
     if inset is None:
@@ -238,6 +317,9 @@ def regime_diagram_figure(
 ) -> "Figure":
     r"""A figure of regime diagrams side by side, one per $N_W$ (default 1 and 10, as Fig. 3).
 
+    One legend below the panels explains the curves, the markers and the regimes (see
+    [`vmjax.theory.plot_regime_diagram`][]).
+
     **Arguments:**
 
     - `n_wound`: the $N_W$ of each panel.
@@ -256,9 +338,9 @@ def regime_diagram_figure(
     n_wound = list(n_wound)
     if not n_wound:
         raise ValueError("`n_wound` must list at least one wound size")
-    fig = Figure(figsize=(5.2 * len(n_wound), 4.4), layout="constrained")
+    fig = Figure(figsize=(5.2 * len(n_wound), 5.6), layout="constrained")
     axes = fig.subplots(1, len(n_wound), squeeze=False)[0]
-    for k, (ax, nw) in enumerate(zip(axes, n_wound, strict=True)):
+    for ax, nw in zip(axes, n_wound, strict=True):
         plot_regime_diagram(
             ax,
             n_wound=nw,
@@ -266,12 +348,20 @@ def regime_diagram_figure(
             lambda_range=lambda_range,
             resolution=resolution,
             printed_eq11=printed_eq11,
-            legend=k == len(n_wound) - 1,
+            legend=False,
             gamma=gamma,
             n_cells=n_cells,
             rho=rho,
             rho_w=rho_w,
         )
+    ncols = 3 if len(n_wound) > 1 else 2
+    fig.legend(
+        handles=_legend_handles(axes[0], ncols),
+        loc="outside lower center",
+        ncols=ncols,
+        fontsize="small" if ncols == 3 else "x-small",
+        frameon=False,
+    )
     return fig
 
 
@@ -281,20 +371,24 @@ def plot_energy(
     p0_values: Sequence[float] = (3.5, 3.6, 3.7, 3.75, 3.85),
     lambda_w: float | int = 0.0,
     n_wound: float | int = 10,
-    x_range: tuple[float, float] = (-2.0, 2.0),
+    x_range: tuple[float, float] = (0.0, 2.0),
     resolution: int = 401,
     gamma: float | int = GAMMA_DEFAULT,
     n_cells: float | int = N_CELLS_DEFAULT,
     rho: float | None = None,
     rho_w: float | None = None,
+    negative: bool = False,
 ) -> "Axes":
     r"""Draw $F(p_W) - F(0)$ against $p_W/p_W(0)$ for several $p_0$ (the paper's Fig. 2).
 
-    At $\lambda_W = 0$, $F$ (Eq. 6) is even: a double well for $p_0 < p_{0,\mathrm{bif}}$,
-    whose minima lie beyond $p_W(0)$ for $p_0 < p_{0,\mathrm{crit}}$ (the wound opens) and
-    inside it above (partial closure), and a single well at 0 above $p_{0,\mathrm{bif}}$. A
-    positive $\lambda_W$ tilts it towards $p_W < 0$ (closure). Each curve's label gives its
-    regime; local minima are dotted and $p_W = p_W(0)$ is the vertical line at 1.
+    The axis is the wound perimeter $p_W$ over its initial value $p_W(0) = \sqrt{N_W/\rho_W}$
+    (bottom; in units of $\sqrt{A_0}$ on the top axis), from $p_W = 0$, where the wound has
+    closed; the energy is in units of $K A_0^2$. At $\lambda_W = 0$, $F$ (Eq. 6) is a double
+    well for $p_0 < p_{0,\mathrm{bif}}$ (a maximum at $p_W = 0$), whose minimum lies beyond
+    $p_W(0)$ for $p_0 < p_{0,\mathrm{crit}}$ (the wound opens) and inside it above (partial
+    closure), and a single well at 0 above $p_{0,\mathrm{bif}}$. A positive $\lambda_W$ adds the
+    slope $\lambda_W$ (closure). Each curve's label gives its regime; local minima are dots and
+    $p_W = p_W(0)$ is the dashed vertical line at 1.
 
     **Arguments:**
 
@@ -302,9 +396,13 @@ def plot_energy(
     - `p0_values`: the $p_0$ of the curves.
     - `lambda_w`: $\lambda_W$ (default 0).
     - `n_wound`: $N_W$ (default 10).
-    - `x_range`: `(min, max)` of $p_W/p_W(0)$.
+    - `x_range`: `(min, max)` of $p_W/p_W(0)$ (default `(0, 2)`); clipped at 0 unless
+        `negative`.
     - `resolution`: points per curve.
     - `gamma`, `n_cells`, `rho`, `rho_w`: as for [`vmjax.theory.free_energy`][].
+    - `negative`: also draw $p_W < 0$ (shaded), the formal continuation of Eq. 6 that is
+        not a wound (a perimeter is not negative) but shows where the minimum that drives a
+        closure lies; at $\lambda_W = 0$ it mirrors $p_W > 0$.
 
     **Returns:**
 
@@ -312,11 +410,19 @@ def plot_energy(
 
     **Raises:**
 
-    - `ValueError`: for a bad range, resolution, $p_0$ or model parameter, or an `x_range` that
-        reaches past the whole tissue ($\rho_W p_W^2 \geq N_C$).
+    - `ValueError`: for a bad range, resolution, $p_0$ or model parameter, an `x_range` that
+        reaches past the whole tissue ($\rho_W p_W^2 \geq N_C$), or one below 0 only (without
+        `negative`).
     """
     params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
     x_range = _check_range("x_range", *x_range)
+    if not negative:
+        if x_range[1] <= 0.0:
+            raise ValueError(
+                f"`x_range` {x_range} lies below p_W = 0; pass `negative=True` to draw the "
+                "formal continuation of F to negative perimeters"
+            )
+        x_range = (max(x_range[0], 0.0), x_range[1])
     resolution = _check_resolution(resolution)
     p0_values = [float(p) for p in p0_values]
     if not p0_values:
@@ -329,17 +435,44 @@ def plot_energy(
     energy = free_energy(jnp.asarray(x * p_init)[None, :], p0, lam, **params)
     energy = np.asarray(energy - free_energy(jnp.zeros_like(p0), p0, lam, **params))
     codes = np.asarray(regime(p0[:, 0], lam[:, 0], **params))
+    from matplotlib.lines import Line2D
+
+    handles = []
     for k, (p, e) in enumerate(zip(p0_values, energy, strict=True)):
         color = f"C{k}"
-        ax.plot(x, e, color=color, label=rf"$p_0 = {p:g}$ ({REGIME_NAMES[codes[k]]})")
+        handles += ax.plot(x, e, color=color, label=rf"$p_0 = {p:g}$ ({REGIME_NAMES[codes[k]]})")
         interior = (e[1:-1] < e[:-2]) & (e[1:-1] < e[2:])
         ax.plot(x[1:-1][interior], e[1:-1][interior], "o", color=color, ms=4)
-    ax.axvline(1.0, color="0.5", lw=0.8, ls="--")
-    ax.axvline(0.0, color="0.8", lw=0.8)
-    ax.set_xlabel(r"$p_W / p_W(0)$")
-    ax.set_ylabel(r"$F(p_W) - F(0)$")
+    handles.append(Line2D([], [], ls="none", marker="o", ms=4, color="0.3", label="minimum"))
+    handles.append(
+        ax.axvline(
+            1.0,
+            color="0.5",
+            lw=0.8,
+            ls="--",
+            label=rf"initial wound, $p_W(0) = {p_init:.3g}\,\sqrt{{A_0}}$",
+        )
+    )
+    if x[0] < 0.0:
+        handles.append(
+            ax.axvspan(
+                x[0],
+                0.0,
+                color="0.9",
+                lw=0,
+                zorder=0,
+                label=r"$p_W < 0$: formal continuation of Eq. 6",
+            )
+        )
+        ax.axvline(0.0, color="0.6", lw=0.8)
+    ax.set_xlim(x[0], x[-1])
+    ax.set_xlabel(r"wound perimeter $p_W\ /\ p_W(0)$")
+    top = ax.secondary_xaxis("top", functions=(lambda r: r * p_init, lambda q: q / p_init))
+    top.set_xlabel(r"$p_W\ /\ \sqrt{A_0}$", fontsize="small")
+    top.tick_params(labelsize="small")
+    ax.set_ylabel(r"$F(p_W) - F(0)$  (units of $K A_0^2$)")
     ax.set_title(rf"$\lambda_W = {lambda_w:g}$, $N_W = {n_wound:g}$, $N_C = {n_cells:g}$")
-    ax.legend(fontsize="x-small")
+    ax.legend(handles=handles, fontsize="x-small")
     return ax
 
 
@@ -348,12 +481,13 @@ def energy_figure(
     p0_values: Sequence[float] = (3.5, 3.6, 3.7, 3.75, 3.85),
     lambda_w_values: Sequence[float] = (0.0, 0.2),
     n_wound: float | int = 10,
-    x_range: tuple[float, float] = (-2.0, 2.0),
+    x_range: tuple[float, float] = (0.0, 2.0),
     resolution: int = 401,
     gamma: float | int = GAMMA_DEFAULT,
     n_cells: float | int = N_CELLS_DEFAULT,
     rho: float | None = None,
     rho_w: float | None = None,
+    negative: bool = False,
 ) -> "Figure":
     r"""A figure of energy landscapes side by side, one per $\lambda_W$ (as Fig. 2).
 
@@ -389,5 +523,6 @@ def energy_figure(
             n_cells=n_cells,
             rho=rho,
             rho_w=rho_w,
+            negative=negative,
         )
     return fig

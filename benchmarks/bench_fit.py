@@ -1,0 +1,375 @@
+"""Inverse fitting (`vmjax.fit`, vertex model) against the route a user would take instead:
+`scipy.optimize.least_squares` with 2-point finite-difference Jacobians over the numba
+reference simulator (`_numba_reference.euler_curve`), same data, start and tolerance.
+
+    python benchmarks/bench_fit.py [--repeat 3] [--out benchmarks/results/fit.json]
+
+Case (issue 9): gamma, p0 and lambda_W fitted to a 40-point wound perimeter curve of the
+225-cell hexagonal wound (N_W = 1), made by `simulate` at (1, 3.55, 0.7) (rtol 1e-10) on
+t in [0, 0.95 tau] (tau = 1.38, no T1s before closure) with 1% Gaussian noise (seed 0), from
+the start (1.15, 3.2, 0.8) (10-15% off), unit weights. Both sides fit the logarithms of the
+parameters (positivity), stop at 1e-6 relative change of the parameters and the cost
+(optimistix LM rtol = atol = 1e-6; scipy `method="lm"`, xtol = ftol = 1e-6).
+
+"Same tolerance" is the forward model's accuracy: the largest relative error of the 40
+perimeter samples against the rtol-1e-10 run. Each side is timed at two settings: numba's
+Euler at its default dt = 0.01 (error 2.8e-3) and at dt = 3e-4 (8.5e-5), vmjax at the fit's
+default rtol 1e-8 (9e-7) and at rtol 1e-6 (5e-5). The like-for-like pair is the one with
+errors below 1e-4 (numba dt 3e-4, vmjax rtol 1e-6); all four are in the JSON.
+
+- cold: each fit in a fresh process, imports and compilation included (numba's JIT on one
+  side; JAX's tracing and XLA compilation, no persistent cache, on the other);
+- warm: a second fit in the same process, from the same start;
+- first compilation: vmjax's first fit less its warm fit;
+- Jacobian: one warm `jax.jacfwd` of the 40 perimeter samples w.r.t. the 3 parameters through
+  `exact_replay` against one warm `simulate` at the same tolerance;
+- vmjax alone on the 200-cell Voronoi wound (seed 3, T1s on the way), same protocol.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+TRUTH = (1.0, 3.55, 0.7)
+START = (1.15, 3.2, 0.8)
+NAMES = ("gamma", "p0", "lambda_w")
+N_POINTS = 40
+NOISE = 0.01
+NUMBA_DT = {"default": 1e-2, "matched": 3e-4}
+VMJAX_RTOL = {"default": 1e-8, "matched": 1e-6}
+
+
+def _numba_module():
+    spec = importlib.util.spec_from_file_location("_numba_reference", HERE / "_numba_reference.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _tissue(case):
+    import vmjax
+
+    if case == "hex225":
+        return vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 1)
+    if case == "voronoi200":
+        return vmjax.make_wound(vmjax.voronoi_tissue(200, 3), 1)
+    raise ValueError(case)
+
+
+def make_data(case, folder) -> Path:
+    """The synthetic curve, written once for both sides: `folder/case.json` (the tissue) and
+    `folder/case.npz` (`t`, `y`, the exact curve `clean`, `n_t1` before the last sample)."""
+    import vmjax
+
+    tissue = _tissue(case)
+    truth = vmjax.Params(*TRUTH)
+    run = vmjax.simulate(tissue, truth, 5.0, rtol=1e-10, atol=1e-12)
+    t = np.linspace(0.0, 0.95 * run.closure_time, N_POINTS)
+    exact = vmjax.simulate(tissue, truth, 5.0, rtol=1e-10, atol=1e-12, save_ts=t)
+    clean = np.asarray(exact.wound_perimeter[:N_POINTS])
+    y = clean * (1 + NOISE * np.random.default_rng(0).standard_normal(N_POINTS))
+    n_t1 = sum(1 for tt, kind, _ in run.t1_events if kind == "t1" and 0 < tt <= t[-1])
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tissue.save(folder / f"{case}.json")
+    np.savez(folder / f"{case}.npz", t=t, y=y, clean=clean, n_t1=n_t1)
+    return folder
+
+
+def _load(case, folder):
+    d = np.load(Path(folder) / f"{case}.npz")
+    return Path(folder) / f"{case}.json", d["t"], d["y"], d["clean"], int(d["n_t1"])
+
+
+# ------------------------------------------------------------------------------ one fit
+def _fit_vmjax(case, folder, rtol, repeat_warm, cache=None):
+    t_import = time.perf_counter()
+    if cache:  # as `vmjax fit` does: a persistent XLA cache (filled by an earlier run)
+        os.environ.setdefault("EQX_ON_ERROR", "nan")
+    import jax
+
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    import jax.numpy as jnp
+
+    import vmjax
+    from vmjax.inference import FitData, exact_replay, record
+
+    t_import = time.perf_counter() - t_import
+    path, t, y, clean, n_t1 = _load(case, folder)
+    tissue = vmjax.load_tissue(path)
+    data = FitData.from_arrays(t, perimeter=y)
+    kw = dict(fit=NAMES, start=dict(zip(NAMES, START)), rtol=rtol)
+    t0 = time.perf_counter()
+    res = vmjax.fit(data, tissue, **kw)
+    first = time.perf_counter() - t0
+    warm = []
+    for _ in range(repeat_warm):
+        t0 = time.perf_counter()
+        again = vmjax.fit(data, tissue, **kw)
+        warm.append(time.perf_counter() - t0)
+    # Forward-model accuracy at this tolerance, and one Jacobian against one simulate.
+    opts = dict(rtol=rtol, atol=rtol * 1e-2)
+    truth = vmjax.Params(*TRUTH)
+    at = vmjax.simulate(tissue, truth, 5.0, save_ts=t, **opts)
+    model_error = float(np.max(np.abs(at.wound_perimeter[:N_POINTS] - clean) / clean))
+    run = vmjax.simulate(tissue, truth, float(1.5 * t[-1]), **opts)
+    rec = record(run)
+    ts = jnp.asarray(t)
+
+    @jax.jit
+    def jac(th):
+        return jax.jacfwd(
+            lambda q: exact_replay(rec, vmjax.Params(q[0], q[1], q[2]), ts).wound_perimeter
+        )(th)
+
+    th = jnp.asarray(TRUTH)
+    jac(th).block_until_ready()
+    t_jac, t_sim = [], []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        jac(th).block_until_ready()
+        t_jac.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        vmjax.simulate(tissue, truth, float(1.5 * t[-1]), **opts)
+        t_sim.append(time.perf_counter() - t0)
+    return {
+        "import_s": t_import,
+        "first_fit_s": first,
+        "warm_fit_s": warm,
+        "first_compilation_s": first - min(warm) if warm else None,
+        "estimates": res.estimates,
+        "stderr": res.stderr,
+        "cost": res.cost,
+        "status": res.status,
+        "converged": res.converged,
+        "n_iterations": res.n_iterations,
+        "n_rerecords": res.n_rerecords,
+        "warm_same_estimates": bool(
+            all(
+                (a is None and b is None) or abs(a - b) <= 1e-8 * max(1.0, abs(a))
+                for a, b in ((res.estimates[n], again.estimates[n]) for n in NAMES)
+            )
+        )
+        if repeat_warm
+        else None,
+        "identifiability": res.identifiability.summary(),
+        "model_error": model_error,
+        "n_t1_in_window": n_t1,
+        "jacobian_s": statistics.median(t_jac),
+        "simulate_s": statistics.median(t_sim),
+        "jacobian_over_simulate": statistics.median(t_jac) / statistics.median(t_sim),
+        "estimates_error": {
+            n: None if res.estimates[n] is None else res.estimates[n] - tr
+            for n, tr in zip(NAMES, TRUTH)
+        },
+    }
+
+
+def _fit_scipy(case, folder, dt, repeat_warm):
+    t_import = time.perf_counter()
+    from scipy.optimize import least_squares
+
+    nr = _numba_module()
+    t_import = time.perf_counter() - t_import
+    path, t, y, clean, _ = _load(case, folder)
+    network = json.loads(path.read_text())
+    packed = nr.pack(network)
+    x0 = np.ascontiguousarray(network["vertices"], dtype=np.float64)
+    n_runs = [0]
+
+    def residuals(u):
+        g, p, lw = np.exp(u)
+        n_runs[0] += 1
+        perim, _ = nr.euler_curve(x0, *packed, g, p, lw, dt, t)
+        return perim - y
+
+    def one_fit():
+        n_runs[0] = 0
+        return least_squares(
+            residuals, np.log(START), jac="2-point", method="lm", xtol=1e-6, ftol=1e-6
+        )
+
+    t0 = time.perf_counter()
+    sol = one_fit()  # numba's compilation happens in the first residual
+    first = time.perf_counter() - t0
+    runs = n_runs[0]
+    warm = []
+    for _ in range(repeat_warm):
+        t0 = time.perf_counter()
+        one_fit()
+        warm.append(time.perf_counter() - t0)
+    theta = np.exp(sol.x)
+    jac = sol.jac / theta  # d r / d theta
+    cost = 0.5 * float(np.sum(sol.fun**2))
+    dof = max(N_POINTS - 3, 1)
+    cov = np.linalg.pinv(jac.T @ jac) * (2 * cost / dof)
+    perim, _ = nr.euler_curve(x0, *packed, *TRUTH, dt, t)
+    return {
+        "import_s": t_import,
+        "first_fit_s": first,
+        "warm_fit_s": warm,
+        "estimates": dict(zip(NAMES, theta.tolist())),
+        "stderr_pinv": dict(zip(NAMES, np.sqrt(np.abs(np.diag(cov))).tolist())),
+        "singular_values": np.linalg.svd(jac, compute_uv=False).tolist(),
+        "cost": cost,
+        "status": sol.message,
+        "converged": bool(sol.success),
+        "n_simulations": runs,
+        "nfev": int(sol.nfev),
+        "model_error": float(np.max(np.abs(perim - clean) / clean)),
+    }
+
+
+# ------------------------------------------------------------------------------ driver
+def _child(args) -> None:
+    if args.side == "vmjax":
+        out = _fit_vmjax(args.case, args.data, args.setting, args.warm, args.cache)
+    else:
+        out = _fit_scipy(args.case, args.data, args.setting, args.warm)
+    print("RESULT " + json.dumps(out))
+
+
+def _spawn(side, case, folder, setting, warm, cache=None) -> dict:
+    cmd = [sys.executable, __file__, "--child", side, "--case", case, "--data", str(folder),
+           "--setting", repr(setting), "--warm", str(warm)]  # fmt: skip
+    if cache:
+        cmd += ["--cache", str(cache)]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{side} {case} failed:\n{proc.stderr[-4000:]}")
+    line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
+    out = json.loads(line[len("RESULT ") :])
+    out["process_s"] = wall
+    return out
+
+
+def _versions() -> dict:
+    import importlib.metadata as md
+
+    names = ("jax", "jaxlib", "diffrax", "optimistix", "equinox", "numba", "scipy", "numpy")
+    return {n: md.version(n) for n in names}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3, help="fresh processes per side and setting")
+    ap.add_argument("--warm", type=int, default=2, help="warm fits after the first, per process")
+    ap.add_argument("--out", default=str(HERE / "results" / "fit.json"))
+    ap.add_argument("--child", choices=("vmjax", "scipy"))
+    ap.add_argument("--case", default="hex225")
+    ap.add_argument("--setting", type=float)
+    ap.add_argument("--cache", help="persistent XLA cache folder (vmjax side)")
+    ap.add_argument("--data", help="folder of the synthetic curves (made once, then shared)")
+    args = ap.parse_args(argv)
+    if args.child:
+        args.side = args.child
+        return _child(args)
+    folder = Path(args.data or tempfile.mkdtemp(prefix="vmjax-bench-fit-"))
+    for case in ("hex225", "voronoi200"):
+        if not (folder / f"{case}.npz").exists():
+            print(f"making the data of {case} in {folder}", flush=True)
+            subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                            "import bench_fit; bench_fit.make_data(sys.argv[2], sys.argv[3])",
+                            str(HERE), case, str(folder)], check=True)  # fmt: skip
+
+    runs = {}
+    # Interleaved: one process of each side and setting in turn, `repeat` rounds.
+    plan = [("scipy", s, dt) for s, dt in NUMBA_DT.items()]
+    plan += [("vmjax", s, rtol) for s, rtol in VMJAX_RTOL.items()]
+    plan += [("vmjax", "cached", VMJAX_RTOL["matched"])]
+    cache = folder / "jax-cache"
+    for r in range(args.repeat + 1):
+        for side, name, setting in plan:
+            key = f"{side}_{name}"
+            if r == args.repeat and name != "cached":
+                continue
+            if r == 0 and name == "cached":  # fills the cache; not counted
+                _spawn(side, "hex225", folder, setting, 0, cache)
+                continue
+            print(f"round {r + 1}/{args.repeat}: {key} ({setting:g})", flush=True)
+            use = cache if name == "cached" else None
+            runs.setdefault(key, []).append(_spawn(side, "hex225", folder, setting, args.warm, use))
+    print("vmjax alone: voronoi200", flush=True)
+    voronoi = [_spawn("vmjax", "voronoi200", folder, VMJAX_RTOL["default"], args.warm)]
+
+    def summary(items):
+        first = [x["import_s"] + x["first_fit_s"] for x in items]
+        warm = [min(x["warm_fit_s"]) for x in items if x["warm_fit_s"]]
+        proc = [x["process_s"] for x in items]
+        out = {
+            "cold_process_s": statistics.median(proc),
+            "cold_fit_s": statistics.median(first),
+            "warm_fit_s": statistics.median(warm) if warm else None,
+            "model_error": items[0]["model_error"],
+            "estimates": items[0]["estimates"],
+            "cost": items[0]["cost"],
+            "converged": items[0]["converged"],
+        }
+        if "first_compilation_s" in items[0]:
+            out["first_compilation_s"] = statistics.median(x["first_compilation_s"] for x in items)
+            out["jacobian_over_simulate"] = statistics.median(
+                x["jacobian_over_simulate"] for x in items
+            )
+        return out
+
+    table = {k: summary(v) for k, v in runs.items()}
+    ratios = {}
+    pairs = (("matched", "matched"), ("default", "default"), ("default", "matched"),
+             ("cached", "matched"))  # fmt: skip
+    for v_name, s_name in pairs:
+        v, s = table[f"vmjax_{v_name}"], table[f"scipy_{s_name}"]
+        ratios[f"vmjax_{v_name}/scipy_{s_name}"] = {
+            "warm": v["warm_fit_s"] / s["warm_fit_s"],
+            "cold": v["cold_fit_s"] / s["cold_fit_s"],
+        }
+    result = {
+        "case": dict(
+            truth=dict(zip(NAMES, TRUTH)),
+            start=dict(zip(NAMES, START)),
+            n_points=N_POINTS,
+            noise=NOISE,
+            numba_dt=NUMBA_DT,
+            vmjax_rtol=VMJAX_RTOL,
+        ),  # fmt: skip
+        "summary": table,
+        "ratios": ratios,
+        "targets": {
+            "warm": 0.5,
+            "cold": 2.0,
+            "jacobian_over_simulate": 2.0,
+            "first_compilation_s": 6.0,
+        },  # fmt: skip
+        "voronoi200": {"summary": summary(voronoi), "runs": voronoi},
+        "runs": runs,
+        "machine": dict(
+            platform=platform.platform(),
+            cpus=os.cpu_count(),
+            python=platform.python_version(),
+            versions=_versions(),
+        ),  # fmt: skip
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=1, default=float) + "\n")
+    print(json.dumps({"summary": table, "ratios": ratios}, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,56 @@
+"""`vmjax reproduce`: the paper's figures and fitted laws, beside the printed values."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from ._common import check_writable, enable_compilation_cache, set_cpu_devices
+
+
+def add_reproduce_parser(sub) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's Figs. 1-6 and fitted laws, with a report against the paper",
+        description="Regenerate the paper's Figs. 1-6 (the networks; the mean-field energy and "
+        "regimes; the (p0, lambda_W) diagrams of the hexagonal N_W = 1 and 10 and the Voronoi "
+        "networks with T1s on and off; perimeter traces; threshold and closure-time fits) and "
+        "write REPORT.md and summary.json, which set each printed law beside vmjax's fit with "
+        "standard errors and the mean-field prediction, and say what differs. --quick (the "
+        "default) halves the p0 resolution and takes 3 Voronoi networks (about 1,700 runs, a "
+        "few minutes on 2 cores); --full is the paper's resolution with 10 networks (about "
+        "8,000 runs). Sweeps are written as they run; --resume continues.",
+    )
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", dest="mode", action="store_const", const="quick",
+                   help="coarser grids, 3 Voronoi networks (the default)")  # fmt: skip
+    g.add_argument("--full", dest="mode", action="store_const", const="full",
+                   help="the paper's resolution, 10 Voronoi networks")  # fmt: skip
+    p.add_argument("--out", required=True, help="output folder (figures, data, REPORT.md)")
+    p.add_argument("--resume", action="store_true", help="continue the sweeps already in --out")
+    p.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress output")  # fmt: skip
+    p.set_defaults(func=_cmd_reproduce, mode="quick")
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    check_writable(args.out)
+    sweeps = os.path.join(args.out, "sweeps")
+    if not args.resume and os.path.isdir(sweeps) and os.listdir(sweeps):
+        raise ValueError(
+            f"--out {args.out} already holds sweeps: pass --resume to continue them, or "
+            "choose another folder"
+        )
+    set_cpu_devices(os.cpu_count() or 1)
+    enable_compilation_cache()
+    from ..reproduce import reproduce
+
+    res = reproduce(args.out, mode=args.mode, resume=args.resume, progress=args.progress)
+    t = res.summary["timings"]["total_s"]
+    print(f"wrote {res.report} and summary.json, {len(res.figures)} figures ({t:.0f} s)")
+    for st in res.summary["studies"].values():
+        on, paper = st["t1_on"], st["paper"]
+        got = "no line" if on["A"] is None else f"{on['A']:.3f} ({on['B']:.3f} - p0)"
+        print(f"  {paper['equation']} {st['title']}: paper {paper['A']} ({paper['B']} - p0), "
+              f"vmjax {got}")  # fmt: skip
+    return 0

@@ -1,0 +1,210 @@
+"""`REPORT.md`: the paper's printed laws beside vmjax's fits and the mean field, each gap said
+in a sentence, from the numbers of `summary.json` (nothing here is written by hand per law)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["b_at_long_times", "explain_closure", "explain_line", "write_report"]
+
+
+def _pm(x, err, digits: int = 3) -> str:
+    if x is None:
+        return "n/a"
+    if err is None:
+        return f"{x:.{digits}f}"
+    return f"{x:.{digits}f} ± {err:.{digits}f}"
+
+
+def _line(s: dict) -> str:
+    if s.get("A") is None:
+        return "no line (fewer than 2 bracketed p0)"
+    return f"{_pm(s['A'], s.get('A_stderr'))} ({_pm(s['B'], s.get('B_stderr'))} − p0)"
+
+
+def b_at_long_times(st: dict) -> float | None:
+    """B extrapolated to t_max -> infinity, linearly in 1/t_max through the lines at
+    t_max = 5, 8 and the sweep's own (a rough estimate: the thresholds are censored by t_max)."""
+    pts = [(1.0 / 5.0, st["variants"].get("t_max_5", {}).get("B")),
+           (1.0 / 8.0, st["variants"].get("t_max_8", {}).get("B")),
+           (1.0 / st.get("t_max", 10.0), st["t1_on"].get("B"))]  # fmt: skip
+    pts = [(x, y) for x, y in pts if y is not None]
+    if len(pts) < 2:
+        return None
+    x, y = (np.array(v) for v in zip(*pts, strict=True))
+    slope, intercept = np.polyfit(x, y, 1)
+    return float(intercept)
+
+
+def explain_line(name: str, st: dict) -> str:
+    """A few sentences on the gap between the printed threshold line and vmjax's, from the
+    measured variations of the protocol."""
+    paper, on, mf = st["paper"], st["t1_on"], st["mean_field"]
+    if on.get("B") is None:
+        return "The sweep brackets fewer than two thresholds: no line to compare."
+    gap = paper["B"] - on["B"]
+    parts = [
+        f"vmjax's line crosses zero at p0 = {on['B']:.3f} ± {on['B_stderr']:.3f}, "
+        f"{-gap:+.3f} from the printed {paper['B']} (the mean field: {mf['B']:.3f}); its "
+        f"slope is {on['A'] / mf['A']:.2f}x the mean field's, the printed one "
+        f"{paper['A'] / mf['A']:.2f}x."
+    ]
+    chi2 = on.get("chi2_dof")
+    if chi2 is not None and chi2 > 4:
+        parts.append(
+            f"The thresholds are not on a line (chi^2/dof = {chi2:.1f} with the bracket "
+            "half-widths as errors): the line is a summary, Fig. 4 shows their shape."
+        )
+    moves = []
+    for key, what in (
+        ("t_max_5", "ending at t_max = 5"),
+        ("t_max_8", "at t_max = 8"),
+        ("closed_at_1_16", "'closed' at 1/16 of the initial area instead of 1/64"),
+        ("closed_at_1_8", "at 1/8"),
+        ("valid_runs_only", "leaving out the runs that passed through a folded cell"),
+    ):
+        v = st["variants"].get(key, {})
+        if v.get("B") is not None and (key != "valid_runs_only" or st.get("n_invalid")):
+            moves.append((what, v["B"] - on["B"]))
+    off = st["t1_off"]
+    if off.get("B") is not None:
+        moves.append(("T1s off", off["B"] - on["B"]))
+    if moves:
+        parts.append(
+            "On the same runs B moves by " + ", ".join(f"{m:+.3f} ({w})" for w, m in moves) + "."
+        )
+    b_inf = b_at_long_times(st)
+    if b_inf is not None:
+        parts.append(f"Extrapolated to long runs (linear in 1/t_max) B would be about {b_inf:.3f}.")
+    toward = [m for _, m in moves if m * gap > 0] + (
+        [b_inf - on["B"]] if b_inf is not None and (b_inf - on["B"]) * gap > 0 else []
+    )
+    best = max((abs(m) for m in toward), default=0.0)
+    err = on.get("B_stderr") or 0.0
+    if abs(gap) <= 2 * err:
+        parts.append("The printed value is within two standard errors.")
+    elif best >= 0.5 * abs(gap):
+        parts.append(
+            "A change of protocol of that kind goes a good part of the way to the printed "
+            "value: the paper's runs may have differed in it."
+        )
+    else:
+        parts.append(
+            f"No measured variation moves B towards the printed value by more than "
+            f"{best:.3f}, {best / abs(gap):.0%} of the gap: the stated model with the stated "
+            "protocol does not give the printed line; it would need what the paper does not "
+            "state (another relaxation before wounding, a larger network, a looser "
+            "definition of 'closed' than any tried here) or a different model."
+        )
+    gap_t1 = st.get("t1_off_minus_on", {})
+    if gap_t1.get("mean") is not None:
+        parts.append(
+            f"With T1s off the thresholds differ by {gap_t1['mean']:+.3f} on average "
+            f"({gap_t1['min']:+.3f} to {gap_t1['max']:+.3f} over {gap_t1['n_p0']} p0) from "
+            "T1s on."
+        )
+    if st.get("n_invalid"):
+        parts.append(
+            f"{st['n_invalid']} of {st['n_runs']} runs passed through a folded cell (vmjax's "
+            "fold watch; the paper reports no such check) and are counted by their outcome."
+        )
+    return " ".join(parts)
+
+
+def explain_closure(ct: dict) -> str:
+    """The closure-time law against the printed Eq. 21 and the mean field."""
+    if ct.get("D") is None:
+        return "Too few closed runs above the threshold line to fit the law."
+    paper, mf = ct["paper"], ct.get("mean_field", {})
+    parts = [
+        f"vmjax's exponent D = {ct['D']:.2f} ± {ct['D_stderr']:.2f} against the printed "
+        f"{paper['D']}, from {ct['n_points']} closed runs with delta in "
+        f"[{ct['delta_range'][0]:.3g}, {ct['delta_range'][1]:.3g}]; {ct['n_cut_off']} runs "
+        f"above the simulated threshold line did not close by t_max = {ct['t_max']:g} and are "
+        f"left out, {ct['n_at_or_below_line']} closed at or below it."
+    ]
+    free = ct.get("free_shift", {})
+    if free.get("D") is not None and free.get("converged"):
+        parts.append(
+            f"Freeing a common shift of the threshold line (the censoring by t_max puts the "
+            f"simulated line above the true one) gives D = {free['D']:.2f} at a shift of "
+            f"{free['shift']:+.3f}."
+        )
+    if mf.get("D_effective") is not None:
+        parts.append(
+            f"The mean field diverges only logarithmically at its threshold; over the same "
+            f"excess tensions its closure times follow an effective D = {mf['D_effective']:.2f}."
+        )
+    if mf.get("phi_w") is not None:
+        parts.append(
+            f"Its friction phi_W fitted to {mf['n_curves']} simulated perimeter curves at "
+            f"p0 = {mf['p0']:g} is {mf['phi_w']:.3g} (range {mf['phi_w_range'][0]:.3g}-"
+            f"{mf['phi_w_range'][1]:.3g}): the time unit that puts the mean field on the "
+            "simulations' axes in Fig. 6b."
+        )
+    return " ".join(parts)
+
+
+def write_report(path: Path, summary: dict) -> Path:
+    """Write `REPORT.md` from `summary`; returns its path."""
+    studies = summary["studies"]
+    lines = [
+        "# vmjax reproduce: the paper's laws against the stated model",
+        "",
+        f"Mode `{summary['mode']}`, t_max = {summary['t_max']:g} tau_mu, explicit Euler "
+        f"dt = 0.01; {summary['versions']['machine']}; total "
+        f"{summary['timings']['total_s']:.0f} s. Thresholds are bracketed from the outcomes "
+        "on the (p0, lambda_W) grid and fitted with lambda_clo = A (B - p0), with standard "
+        "errors; the mean field is Eq. 10. The model is the paper's as stated; nothing is "
+        "tuned towards the printed values.",
+        "",
+        "| law | paper | vmjax, T1s on | vmjax, T1s off | mean field | runs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for st in studies.values():
+        p = st["paper"]
+        mf = st["mean_field"]
+        lines.append(
+            f"| {p['equation']}: {st['title']} | {p['A']} ({p['B']} − p0) | {_line(st['t1_on'])} "
+            f"| {_line(st['t1_off'])} | {mf['A']:.3f} ({mf['B']:.3f} − p0) | {st['n_runs']} |"
+        )
+    ct = studies.get("hex-nw1", {}).get("closure_time")
+    if ct:
+        p = ct["paper"]
+        vm = (
+            f"{_pm(ct['C'], ct['C_stderr'])} delta^−({_pm(ct['D'], ct['D_stderr'], 2)})"
+            if ct.get("D") is not None
+            else "n/a"
+        )
+        mfd = ct.get("mean_field", {}).get("D_effective")
+        mf = "log divergence" + (f"; effective D = {mfd:.2f}" if mfd is not None else "")
+        lines.append(
+            f"| {p['equation']}: closure time, hexagonal N_W = 1 | {p['C']} delta^−{p['D']} "
+            f"| {vm} | | {mf} | {ct['n_points']} fitted |"
+        )
+    lines += ["", "## What differs, and why", ""]
+    for name, st in studies.items():
+        lines += [f"**{st['paper']['equation']} ({st['title']}).** {explain_line(name, st)}", ""]
+    if ct:
+        lines += [f"**{ct['paper']['equation']} (closure time).** {explain_closure(ct)}", ""]
+    lines += ["## Runs", "", "| study | runs | networks | outcomes | sweep time (s) |",
+              "|---|---|---|---|---|"]  # fmt: skip
+    for name, st in studies.items():
+        oc = ", ".join(f"{k} {v}" for k, v in sorted(st["outcomes"].items()))
+        lines.append(f"| {name} | {st['n_runs']} | {st['n_networks']} | {oc} | {st['sweep_s']} |")
+    lines += ["", "## Figures", ""]
+    for k, v in summary["figures"].items():
+        lines.append(f"- `{v}` ({k})")
+    lines += [
+        "",
+        "The data behind each figure are in `data/` (CSV; the tissues as JSON) and the sweeps "
+        "in `sweeps/<study>/` (`runs.csv`, `traces.npz`, `sweep.json`).",
+        "",
+    ]
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines))
+    os.replace(tmp, path)
+    return path
