@@ -177,4 +177,5 @@ def test_cli_round_is_written_to_the_compilation_cache(tmp_path):
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     cached = os.listdir(tmp_path / "cache")
-    assert any(name.startswith("jit_batch") for name in cached), cached
+    # The fixed-step round (the default Euler; `jit_batch` is the adaptive solvers' round).
+    assert any(name.startswith("jit_sweep_round") for name in cached), cached

@@ -242,7 +242,7 @@ def fixed_step_round(cfg: FixedStepConfig, solver, controller):
     error_order = solver.error_order(terms)
     n_steps_max = cfg.steps
 
-    def run(scalars, topo, y, state, ctrl, fresh):
+    def sweep_round(scalars, topo, y, state, ctrl, fresh):
         t_max, t_clip, l_min = scalars[0], scalars[1], scalars[2]
         k_exit = scalars[3].astype(jnp.int32)
         y = jnp.transpose(y, (2, 1, 0))  # (B, 2, V) -> (V, 2, B)
@@ -339,7 +339,7 @@ def fixed_step_round(cfg: FixedStepConfig, solver, controller):
             track_w=jnp.transpose(c["track_w"], (3, 0, 1, 2)),
         )
 
-    return run
+    return sweep_round
 
 
 def clip_floor(t_max: float, np_dtype) -> np.ndarray:
