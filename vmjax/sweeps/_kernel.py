@@ -137,7 +137,9 @@ class _Geometry(NamedTuple):
 
 
 def _geometry(bt: _Batch, y) -> _Geometry:
-    a, b = bt.at(y, bt.e0), bt.at(y, bt.e1)
+    # Both ends in one gather: under `jax.grad` its transpose is one scatter into the vertices.
+    ab = bt.at(y, jnp.concatenate([bt.e0, bt.e1]))
+    a, b = ab[: bt.e0.shape[0]], ab[bt.e0.shape[0] :]
     d = b - a
     return _Geometry(a, b, _cross(a, b), d, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
@@ -150,12 +152,18 @@ def _energy(bt: _Batch, y, par):
     c = cfg.n_cells
     g = _geometry(bt, y)
     ln, _ = _sqrt0(g.l2)
-    sums = bt.to_faces(jnp.stack([g.cross, ln], axis=1), jnp.stack([-g.cross, ln], axis=1))
+    rows_l, rows_r = [g.cross, ln], [-g.cross, ln]
+    if cfg.watch_folds:  # the faces' star points ride along in the same scatter
+        a, b = jax.lax.stop_gradient(g.a), jax.lax.stop_gradient(g.b)
+        rows_l += [bt.star_left * a[:, 0], bt.star_left * a[:, 1]]
+        rows_r += [bt.star_right * b[:, 0], bt.star_right * b[:, 1]]
+    sums = bt.to_faces(jnp.stack(rows_l, axis=1), jnp.stack(rows_r, axis=1))
     area, perim = 0.5 * sums[:, 0], sums[:, 1]
     e = 0.5 * k[None] * (area[:c] * bt.inv_A0 - 1.0) ** 2
     e = e + 0.5 * gamma[None] * (perim[:c] * bt.inv_sqrt_A0 - p0[None]) ** 2
     energy = jnp.sum(e) + jnp.sum(lam * bt.wound_scale * perim[c])
-    return energy, jax.tree.map(jax.lax.stop_gradient, g)
+    stars = jax.lax.stop_gradient(sums[:, 2:]) if cfg.watch_folds else None
+    return energy, (jax.tree.map(jax.lax.stop_gradient, g), stars)
 
 
 def _step(bt: _Batch, y, par, levels, l_min):
@@ -169,7 +177,7 @@ def _step(bt: _Batch, y, par, levels, l_min):
     watches signs only.
     """
     cfg = bt.cfg
-    grad, g = jax.grad(lambda v: _energy(bt, v, par), has_aux=True)(y)
+    grad, (g, stars) = jax.grad(lambda v: _energy(bt, v, par), has_aux=True)(y)
     forces = -grad * bt.mobile
     close, opn, m0 = levels
     p, q = _wound(bt, y)
@@ -180,9 +188,7 @@ def _step(bt: _Batch, y, par, levels, l_min):
         l2 = jnp.min(jnp.where(bt.t1_ok, g.l2, jnp.inf), axis=0)
         signs[1] = (l2 - l_min * l_min) / (l_min * l_min)
     if cfg.watch_folds:
-        rows_l = jnp.stack([bt.star_left * g.a[:, 0], bt.star_left * g.a[:, 1]], axis=1)
-        rows_r = jnp.stack([bt.star_right * g.b[:, 0], bt.star_right * g.b[:, 1]], axis=1)
-        at_l, at_r = bt.of_faces(bt.to_faces(rows_l, rows_r))
+        at_l, at_r = bt.of_faces(stars)
         d = g.d
         tri_l = g.cross - (at_l[:, 0] * d[:, 1] - at_l[:, 1] * d[:, 0])
         tri_r = -g.cross + (at_r[:, 0] * d[:, 1] - at_r[:, 1] * d[:, 0])
