@@ -55,7 +55,7 @@ def test_animate_refuses_a_record_it_cannot_reproduce(run_dir, tmp_path, capsys)
     result["parameters"]["lambda_w"] = 0.1
     (other / "result.json").write_text(json.dumps(result))
     assert main(["animate", str(other), "--out", str(tmp_path / "w.gif")]) == 2
-    assert "do not describe the run" in capsys.readouterr().err
+    assert "do not describe the run that wrote them" in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")

@@ -226,8 +226,9 @@ def _check_reproduced(result, recorded, source) -> None:
         raise ValueError(
             f"{source}: re-running the recorded run gave outcome {result.outcome} with "
             f"{int(result.n_t1[-1])} T1s (closure {c0}), not the recorded {recorded['outcome']} "
-            f"with {recorded['n_t1']} T1s (closure {c1}): the folder's files do not describe "
-            "the run that wrote them"
+            f"with {recorded['n_t1']} T1s (closure {c1}): either the folder's files do not "
+            "describe the run that wrote them, or the run is so sensitive to rounding that it "
+            "does not repeat (a step too large for its dynamics: compare it with a smaller dt)"
         )
 
 

@@ -448,5 +448,8 @@ def relax(tissue: Tissue, params: Params, t_relax: float, **kwargs) -> Tissue:
     """
     res = simulate(tissue, params, t_relax, stop_on_outcome=False, **kwargs)
     if res.outcome == "failed":
-        raise SimulationError(f"relaxation failed: {res.status}")
+        raise SimulationError(
+            f"relaxation failed: {res.status}; an irregular network whose cells fold while it "
+            "relaxes may do better with more Lloyd iterations, another seed or no relaxation"
+        )
     return res.final

@@ -52,6 +52,13 @@ def explain_line(name: str, st: dict) -> str:
         f"slope is {on['A'] / mf['A']:.2f}x the mean field's, the printed one "
         f"{paper['A'] / mf['A']:.2f}x."
     ]
+    above = st.get("above_range", {})
+    if above.get("n_p0"):
+        parts.append(
+            f"At {above['n_p0']} p0 (up to {above['p0_max']:g}) no lambda_W up to "
+            f"{above['lambda_max']:g} closes the wound by t_max, so the line rests on the "
+            f"{on['n_points']} bracketed p0 above them and says nothing below."
+        )
     chi2 = on.get("chi2_dof")
     if chi2 is not None and chi2 > 4:
         parts.append(
@@ -68,6 +75,8 @@ def explain_line(name: str, st: dict) -> str:
     ):
         v = st["variants"].get(key, {})
         if v.get("B") is not None and (key != "valid_runs_only" or st.get("n_invalid")):
+            if key == "valid_runs_only":
+                what += f", a line through {v.get('n_points')} bracketed p0"
             moves.append((what, v["B"] - on["B"]))
     off = st["t1_off"]
     if off.get("B") is not None:
@@ -96,15 +105,29 @@ def explain_line(name: str, st: dict) -> str:
             f"No measured variation moves B towards the printed value by more than "
             f"{best:.3f}, {best / abs(gap):.0%} of the gap: the stated model with the stated "
             "protocol does not give the printed line; it would need what the paper does not "
-            "state (another relaxation before wounding, a larger network, a looser "
-            "definition of 'closed' than any tried here) or a different model."
+            "state (a relaxation before wounding, a larger network, a looser definition of "
+            "'closed' than any tried here) or a different model."
         )
     gap_t1 = st.get("t1_off_minus_on", {})
-    if gap_t1.get("mean") is not None:
+    if gap_t1.get("mean") is not None and gap_t1["min"] == gap_t1["max"] == 0.0:
+        parts.append(
+            "T1s on and off give the same thresholds: no run has a T1 before its wound closes "
+            "or opens."
+        )
+    elif gap_t1.get("mean") is not None:
         parts.append(
             f"With T1s off the thresholds differ by {gap_t1['mean']:+.3f} on average "
             f"({gap_t1['min']:+.3f} to {gap_t1['max']:+.3f} over {gap_t1['n_p0']} p0) from "
             "T1s on."
+        )
+    acc = st.get("accuracy_check", {})
+    if acc.get("n_runs"):
+        worst = acc.get("closure_rel_diff_max")
+        parts.append(
+            f"Against an adaptive solve (Bosh3, rtol 1e-7) {acc['n_agree']} of {acc['n_runs']} "
+            f"sampled runs (the largest and middle lambda_W) have the same outcome with the "
+            f"sweep's Euler step dt = {acc['dt']:g}"
+            + (f", closure times within {worst:.1%}." if worst is not None else ".")
         )
     if st.get("n_invalid"):
         parts.append(
@@ -131,7 +154,8 @@ def explain_closure(ct: dict) -> str:
         parts.append(
             f"Freeing a common shift of the threshold line (the censoring by t_max puts the "
             f"simulated line above the true one) gives D = {free['D']:.2f} at a shift of "
-            f"{free['shift']:+.3f}."
+            f"{free['shift']:+.3f}: the exponent is not pinned down by these data, since it "
+            "moves with where delta is measured from by more than either fit's error."
         )
     if mf.get("D_effective") is not None:
         parts.append(
@@ -155,11 +179,25 @@ def write_report(path: Path, summary: dict) -> Path:
         "# vmjax reproduce: the paper's laws against the stated model",
         "",
         f"Mode `{summary['mode']}`, t_max = {summary['t_max']:g} tau_mu, explicit Euler "
-        f"dt = 0.01; {summary['versions']['machine']}; total "
+        f"(the step of each study below); {summary['versions']['machine']}; total "
         f"{summary['timings']['total_s']:.0f} s. Thresholds are bracketed from the outcomes "
         "on the (p0, lambda_W) grid and fitted with lambda_clo = A (B - p0), with standard "
         "errors; the mean field is Eq. 10. The model is the paper's as stated; nothing is "
         "tuned towards the printed values.",
+        "",
+        "Terms: B is the p0 at which the threshold line reaches lambda_W = 0, A its slope; a "
+        "threshold is *bracketed* at a p0 when the grid has a lambda_W that does not close "
+        "below one that does (the midpoint, half the gap as its error); delta = lambda_W - "
+        "lambda_clo(p0) is the excess tension; phi_W the mean field's friction (its time "
+        "unit, Eq. 13); the *fold watch* flags runs in which a cell folds over itself (its area "
+        "is then meaningless). Protocol: networks wounded as built (no relaxation), "
+        + ", ".join(
+            f"{st['title'].split(',')[0]} N_W = {st.get('wound_cells', '?')}: "
+            f"{st['n_networks']} network{'s' if st['n_networks'] > 1 else ''}, "
+            f"dt = {st.get('accuracy_check', {}).get('dt', 0.01):g}"
+            for st in studies.values()
+        )
+        + "; `docs/reproduce.md` has the rest.",
         "",
         "| law | paper | vmjax, T1s on | vmjax, T1s off | mean field | runs |",
         "|---|---|---|---|---|---|",
@@ -196,8 +234,19 @@ def write_report(path: Path, summary: dict) -> Path:
         oc = ", ".join(f"{k} {v}" for k, v in sorted(st["outcomes"].items()))
         lines.append(f"| {name} | {st['n_runs']} | {st['n_networks']} | {oc} | {st['sweep_s']} |")
     lines += ["", "## Figures", ""]
+    captions = {
+        "fig1": "the wounded networks, cells coloured by their number of sides",
+        "fig2": "the mean-field free energy against the wound perimeter (N_W = 10)",
+        "fig3": "the mean-field regime diagrams (N_W = 1 and 10)",
+        "fig4": "outcomes on the (p0, lambda_W) grid, T1s on and off, fitted line, Eq. 10 "
+        "and the printed line",
+        "fig5": "normalised wound perimeter traces",
+        "fig6a": "bracketed thresholds, the fitted line with its 2-sigma band, Eq. 10 and the "
+        "printed line",
+        "fig6b": "closure times against delta, the power-law fit, Eq. 21 and the mean field",
+    }
     for k, v in summary["figures"].items():
-        lines.append(f"- `{v}` ({k})")
+        lines.append(f"- `{v}`: {captions.get(k.split('_')[0], k)}")
     lines += [
         "",
         "The data behind each figure are in `data/` (CSV; the tissues as JSON) and the sweeps "

@@ -70,15 +70,23 @@ def _write_csv(path: Path, header: list[str], table: list[list]) -> None:
 
 def _fig1(out: Path, tissues: dict) -> Path:
     """The three networks as wounded (Fig. 1), cells coloured by their number of sides."""
+    from matplotlib.figure import Figure
+
     import vmjax
 
     with rc():
-        fig = new_axes(figsize=(4.0 * len(tissues), 4.2)).figure
-        fig.clear()
+        fig = Figure(figsize=(4.2 * len(tissues), 4.8), layout="constrained")
         axes = np.atleast_1d(fig.subplots(1, len(tissues)))
         for ax, (name, (title, t)) in zip(axes, tissues.items(), strict=True):
             vmjax.plot_tissue(t, ax=ax, title=title)
+            legend = ax.get_legend()
+            handles = legend.legend_handles if legend is not None else []
+            labels = [x.get_text() for x in legend.get_texts()] if legend is not None else []
+            if legend is not None:
+                legend.remove()
             t.save(out / "data" / f"fig1_{name}.json")
+        # One legend for the three panels (the colours are the paper's Fig. 1).
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
         return Path(save(fig, out / "fig1_tissues.png", dpi=110))
 
 
@@ -132,10 +140,54 @@ def _sweep(study: Study, mode: str, out: Path, resume: bool, progress: bool):
         out=folder,
         resume=resume and has,
         progress=progress,
+        dt=study.dt,
         invalid_tissue="continue",
         provenance=dict(study=study.name, mode=mode, network=study.network),
     )
     return tissues, res
+
+
+def _accuracy_check(study: Study, res, tissues, n_p0: int = 3) -> dict:
+    """The sweep's Euler step against an adaptive solve: a few of its runs with T1s (the
+    smallest, middle and largest p0, each at the largest and the middle lambda_W) simulated
+    again with Bosh3 at rtol 1e-7 on the first network, outcomes and closure times compared."""
+    import vmjax
+
+    table = res.table
+    on = t1_mask(table, True) & (np.asarray(table["tissue"]).astype(str) == tissues[0].name)
+    idx = np.flatnonzero(on)
+    p0 = np.asarray(table["p0"], dtype=float)[idx]
+    lam = np.asarray(table["lambda_w"], dtype=float)[idx]
+    p0s = np.unique(p0)
+    lams = np.unique(lam)
+    picks = []
+    for p in p0s[np.unique(np.linspace(0, p0s.size - 1, n_p0).round().astype(int))]:
+        for lv in (lams[-1], lams[lams.size // 2]):
+            hit = idx[np.isclose(p0, p) & np.isclose(lam, lv)]
+            if hit.size:
+                picks.append(int(hit[0]))
+    rows_out, agree, rel = [], 0, []
+    for i in picks:
+        params = vmjax.Params(float(table["gamma"][i]), float(table["p0"][i]),
+                              float(table["lambda_w"][i]))  # fmt: skip
+        r = vmjax.simulate(tissues[0].tissue, params, T_MAX, rtol=1e-7, atol=1e-9,
+                           invalid_tissue="continue")  # fmt: skip
+        same = r.outcome == str(table["outcome"][i])
+        agree += same
+        tc = float(table["closure_time"][i])
+        if same and r.closure_time is not None and np.isfinite(tc):
+            rel.append(abs(tc - r.closure_time) / r.closure_time)
+        rows_out.append(dict(p0=params.p0, lambda_w=params.lambda_w,
+                             sweep=str(table["outcome"][i]), adaptive=r.outcome,
+                             sweep_closure=tc if np.isfinite(tc) else None,
+                             adaptive_closure=r.closure_time))  # fmt: skip
+    return dict(
+        dt=study.dt,
+        n_runs=len(picks),
+        n_agree=int(agree),
+        closure_rel_diff_max=float(max(rel)) if rel else None,
+        runs=rows_out,
+    )
 
 
 def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> dict:
@@ -152,13 +204,27 @@ def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> d
         for ax, t1 in zip(axes, (True, False), strict=True):
             sub = rows(table, t1_mask(table, t1))
             plot_regime_diagram(as_paper(sub), ax=ax, theory_kwargs=theory_kwargs)
+            paper = PAPER[study.name]
+            p = np.unique(np.asarray(sub["p0"], dtype=float))
+            lam = np.asarray(sub["lambda_w"], dtype=float)
+            line = paper["A"] * (paper["B"] - p)
+            keep = (line >= lam.min()) & (line <= lam.max())
+            (h,) = ax.plot(p[keep], line[keep], color="C3", ls=":", lw=1.5,
+                           label=f"paper {paper['equation']}")  # fmt: skip
+            old = ax.get_legend()
+            if old is not None:  # the figure's legend below the axes, with the paper's line
+                handles = [*old.legend_handles, h]
+                labels = [*(x.get_text() for x in old.get_texts()), h.get_label()]
+                old.remove()
+                ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+                          ncols=3, frameon=False, fontsize="small")  # fmt: skip
             bad = n_invalid(sub)
             note = f"\n{bad} of {len(sub['p0'])} runs passed through a folded cell" if bad else ""
             ax.set_title(f"{study.title}, T1s {'on' if t1 else 'off'}{note}")
         paths[f"fig4_{study.name}"] = Path(save(fig, out / f"fig4_{study.name}.png", dpi=110))
 
         on = t1_mask(table, True)
-        sub = rows(table, on)
+        sub = as_paper(rows(table, on))  # runs through a folded cell drawn as well
         closed = np.asarray(sub["outcome"]).astype(str) == "closed"
         lam = np.asarray(sub["lambda_w"], dtype=float)
         values = np.unique(np.round(lam, 9))
@@ -171,7 +237,7 @@ def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> d
             res.t, np.asarray(res.perimeter)[on], sub, lambda_w=pick, p0=shown
         )
         ax.set_title(
-            f"{study.title}, T1s on, lambda_W = {pick:g}: {shown.size} of {p0s.size} p0 shown"
+            f"{study.title}, T1s on\nlambda_W = {pick:g}: {shown.size} of {p0s.size} p0 shown"
         )
         paths[f"fig5_{study.name}"] = Path(save(ax.figure, out / f"fig5_{study.name}.png", 110))
 
@@ -244,13 +310,25 @@ def _study(study: Study, mode: str, out: Path, resume: bool, progress: bool) -> 
             threshold_line(reclassify(rows(table, on), t_grid, area[on], **kw))[1]
         )
     variants["valid_runs_only"] = line_summary(threshold_line(rows(res.table, on))[1])
+    accuracy = _accuracy_check(study, res, tissues)
+    th_on = law_on[0]
+    above = np.asarray(th_on["kind"]).astype(str) == "above"
+    if "is_mean" in th_on and np.any(th_on["is_mean"]):
+        above &= np.asarray(th_on["is_mean"], dtype=bool)
     summary = dict(
         title=study.title,
+        wound_cells=study.wound_cells,
+        above_range=dict(
+            n_p0=int(np.sum(above)),
+            p0_max=float(np.max(th_on["p0"][above])) if above.any() else None,
+            lambda_max=float(max(study.grid(mode)["lambda_w"])),
+        ),
         n_runs=len(res),
         n_networks=len(tissues),
         grid={k: v for k, v in study.grid(mode).items()},
         outcomes=res.counts(),
         n_invalid=n_invalid(res.table),
+        accuracy_check=accuracy,
         sweep_s=round(t_sweep, 2),
         paper=dict(PAPER[study.name]),
         t1_on=line_summary(law_on[1]),
@@ -335,11 +413,13 @@ def reproduce(
 
     The studies (`vmjax.reproduce.STUDIES`): the hexagonal network (225 cells) with N_W = 1 and
     10 and Voronoi networks with N_W = 1, each swept over (p0, lambda_W) with T1s on and off to
-    t_max = 10, Euler dt = 0.01 (the sweep defaults). `mode="quick"` (default) takes half the
-    p0 resolution and 3 Voronoi networks (about 1,700 runs); `"full"` the paper's resolution
-    and 10 networks (about 8,000). Every figure is a PNG in `out`, the data behind it in
-    `out/data/` (CSV, tissues as JSON) and the sweeps in `out/sweeps/<study>/`, written as they
-    run: `resume=True` continues an interrupted call (finished sweeps are read back).
+    t_max = 10, Euler dt = 0.01 (the sweep defaults; 0.002 for N_W = 10, `Study.dt`), a
+    sample of each study's runs checked against an adaptive solve. `mode="quick"` (default)
+    takes half the p0 resolution and 3 Voronoi networks (about 1,450 runs); `"full"` the
+    paper's resolution and 10 networks (about 9,900). Every figure is a PNG in `out`, the data
+    behind it in `out/data/` (CSV, tissues as JSON) and the sweeps in `out/sweeps/<study>/`,
+    written as they run: `resume=True` continues an interrupted call (finished sweeps are read
+    back).
 
     The model is never tuned towards the printed values: where they differ, the report says by
     how much and what the measured variations (a shorter t_max, another definition of

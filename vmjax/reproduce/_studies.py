@@ -45,6 +45,9 @@ class Study:
     - `n_networks`: Voronoi networks per mode (seeds 0, 1, ...).
     - `size`: rows (= columns) of the hexagonal network, cells of a Voronoi one (the paper's:
       15, 225).
+    - `dt`: the sweep's Euler step (tau_mu). 0.01 resolves the N_W = 1 studies; the N_W = 10
+      wound under lambda_W of 5-8 needs 0.002 (at 0.01 its closure flips with rounding and
+      many closing wounds come out partial: `docs/reproduce.md`).
     """
 
     name: str
@@ -56,6 +59,7 @@ class Study:
     lambda_w: dict = field(default_factory=dict)
     n_networks: dict = field(default_factory=lambda: {"quick": 1, "full": 1})
     size: int | None = None
+    dt: float = 0.01
 
     def grid(self, mode: str) -> dict:
         """The sweep grid of `mode`: gamma, p0, lambda_W, T1s on and off."""
@@ -123,6 +127,7 @@ STUDIES = (
         1.429,
         p0={"quick": (2.90, 3.80, 0.1), "full": (2.90, 3.80, 0.03)},
         lambda_w={"quick": (0.0, 8.0, 0.5), "full": (0.0, 8.0, 0.2)},
+        dt=0.002,
     ),
     Study(
         "voronoi-nw1",
