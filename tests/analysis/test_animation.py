@@ -85,3 +85,17 @@ def test_animate_a_sweep_run(sweep_dir, tmp_path, capsys):
 def test_animate_a_sweep_needs_a_run_that_exists(sweep_dir, tmp_path, capsys, argv_tail, message):
     assert main(["animate", str(sweep_dir), "--out", str(tmp_path / "w.gif"), *argv_tail]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_animate_refuses_a_sweep_network_file_that_is_not_the_swept_one(
+    sweep_dir, tmp_path, capsys
+):
+    import shutil
+
+    other = tmp_path / "copy"
+    shutil.copytree(sweep_dir, other)
+    data = json.loads((other / "tissues" / "hex.json").read_text())
+    data["vertices"][0][0] += 1e-3  # a moved vertex: another network
+    (other / "tissues" / "hex.json").write_text(json.dumps(data))
+    assert main(["animate", str(other), "--run", "0", "--out", str(tmp_path / "w.gif")]) == 2
+    assert "not the network 'hex' that this sweep ran" in capsys.readouterr().err

@@ -53,6 +53,8 @@ def _study_summary(b_on, b_err, **variants):
         variants={k: dict(B=v) for k, v in variants.items()},
         n_runs=100,
         n_invalid=0,
+        t_max=10.0,
+        n_runs_with_t1=3,
     )
 
 
@@ -72,7 +74,15 @@ def test_report_says_when_the_printed_value_agrees():
 
 def test_report_says_when_a_variant_explains_the_gap():
     text = explain_line("hex-nw1", _study_summary(3.60, 0.02, closed_at_1_16=3.40))
-    assert "a good part of the way" in text
+    assert "('closed' at 1/16 of the initial area instead of 1/64) goes most of the way" in text
+
+
+def test_report_says_when_a_variant_overshoots():
+    """A variation far past the printed value explains nothing: said as an overshoot."""
+    text = explain_line("hex-nw1", _study_summary(3.376, 0.01, closed_at_1_16=3.0))
+    assert "overshoot it ('closed' at 1/16" in text and "most of the way" not in text
+    text = explain_line("hex-nw1", _study_summary(3.40, 0.01, closed_at_1_16=3.32))
+    assert "goes most of the way" in text
 
 
 TINY = (

@@ -29,7 +29,7 @@ def _load_sweep_run(folder: Path, run: int | None) -> dict[str, Any]:
     """Run `run` of a sweep folder, from its row, its configuration and `tissues/`."""
     from ..mesh import load_tissue
     from ..physics import Params
-    from ..sweeps import load_sweep, tissue_path
+    from ..sweeps import load_sweep, tissue_hash, tissue_path
 
     res = load_sweep(folder)
     runs = np.asarray(res.table["run"], dtype=int)
@@ -50,10 +50,26 @@ def _load_sweep_run(folder: Path, run: int | None) -> dict[str, Any]:
             "networks): run the sweep again to animate its runs"
         )
     cfg = res.config
+    tissue = load_tissue(path)
+    name = str(row["tissue"])
+    recorded_hash = [t.get("sha256") for t in cfg.get("tissues", []) if t.get("name") == name]
+    if recorded_hash and recorded_hash[0] != tissue_hash(tissue):
+        raise ValueError(
+            f"{path}: not the network {name!r} that this sweep ran (its fingerprint "
+            "differs from sweep.json's)"
+        )
+    if cfg.get("solver") not in _SOLVERS:
+        raise ValueError(
+            f"{folder}: the sweep used the solver {cfg.get('solver')!r}; animate re-runs "
+            f"{', '.join(_SOLVERS)} only"
+        )
     kwargs = {k: cfg[k] for k in _SIMULATE_KEYS if cfg.get(k) is not None}
     kwargs["t1"] = bool(row["t1"])
     kwargs["invalid_tissue"] = cfg.get("invalid_tissue", "fail")
-    kwargs["solver"] = _SOLVERS.get(cfg.get("solver"), "bosh3")
+    kwargs["allow_unphysical"] = bool(cfg.get("allow_unphysical", False))
+    if cfg.get("max_steps"):
+        kwargs["max_steps"] = int(cfg["max_steps"])
+    kwargs["solver"] = _SOLVERS[cfg["solver"]]
     if kwargs["solver"] == "euler" and cfg.get("dt"):
         kwargs["dt"] = float(cfg["dt"])
     t = np.asarray(res.t, dtype=float)
@@ -73,7 +89,7 @@ def _load_sweep_run(folder: Path, run: int | None) -> dict[str, Any]:
     )
     params = Params(gamma=float(row["gamma"]), p0=float(row["p0"]),
                     lambda_w=float(row["lambda_w"]))  # fmt: skip
-    return dict(tissue=load_tissue(path), params=params, t_max=float(cfg["t_max"]),
+    return dict(tissue=tissue, params=params, t_max=float(cfg["t_max"]),
                 t_final=float(row["t_final"]), kwargs=kwargs, recorded=recorded)  # fmt: skip
 
 

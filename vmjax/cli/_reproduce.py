@@ -17,7 +17,7 @@ def add_reproduce_parser(sub) -> None:
         "networks with T1s on and off; perimeter traces; threshold and closure-time fits) and "
         "write REPORT.md and summary.json, which set each printed law beside vmjax's fit with "
         "standard errors and the mean-field prediction, and say what differs. --quick (the "
-        "default) halves the p0 resolution and takes 3 Voronoi networks (about 1,450 runs, a "
+        "default) takes coarser grids and 3 Voronoi networks (about 1,450 runs, a "
         "few minutes on 2 cores); --full is the paper's resolution with 10 networks (about "
         "9,900 runs). Sweeps are written as they run; --resume continues.",
     )

@@ -30,7 +30,7 @@ def b_at_long_times(st: dict) -> float | None:
     t_max = 5, 8 and the sweep's own (a rough estimate: the thresholds are censored by t_max)."""
     pts = [(1.0 / 5.0, st["variants"].get("t_max_5", {}).get("B")),
            (1.0 / 8.0, st["variants"].get("t_max_8", {}).get("B")),
-           (1.0 / st.get("t_max", 10.0), st["t1_on"].get("B"))]  # fmt: skip
+           (1.0 / st["t_max"], st["t1_on"].get("B"))]  # fmt: skip
     pts = [(x, y) for x, y in pts if y is not None]
     if len(pts) < 2:
         return None
@@ -88,17 +88,24 @@ def explain_line(name: str, st: dict) -> str:
     b_inf = b_at_long_times(st)
     if b_inf is not None:
         parts.append(f"Extrapolated to long runs (linear in 1/t_max) B would be about {b_inf:.3f}.")
-    toward = [m for _, m in moves if m * gap > 0] + (
-        [b_inf - on["B"]] if b_inf is not None and (b_inf - on["B"]) * gap > 0 else []
-    )
-    best = max((abs(m) for m in toward), default=0.0)
+    candidates = list(moves) + ([("long runs", b_inf - on["B"])] if b_inf is not None else [])
+    toward = [(w, m) for w, m in candidates if m * gap > 0]
+    best = max((abs(m) for _, m in toward), default=0.0)
+    # The variation that leaves the least of the gap (it may overshoot).
+    closest = min(toward, key=lambda wm: abs(gap - wm[1]), default=None)
     err = on.get("B_stderr") or 0.0
     if abs(gap) <= 2 * err:
         parts.append("The printed value is within two standard errors.")
-    elif best >= 0.5 * abs(gap):
+    elif closest is not None and abs(gap - closest[1]) <= 0.5 * abs(gap):
         parts.append(
-            "A change of protocol of that kind goes a good part of the way to the printed "
-            "value: the paper's runs may have differed in it."
+            f"One variation ({closest[0]}) goes most of the way to the printed value: the "
+            "paper's runs may have differed in that choice."
+        )
+    elif closest is not None and abs(closest[1]) > abs(gap):
+        parts.append(
+            f"The variations that move B towards the printed value overshoot it ({closest[0]}: "
+            f"{closest[1]:+.3f} against a gap of {gap:+.3f}): a choice between them and the "
+            "stated protocol might give the printed line, but none tried here does."
         )
     else:
         parts.append(
@@ -109,10 +116,10 @@ def explain_line(name: str, st: dict) -> str:
             "'closed' than any tried here) or a different model."
         )
     gap_t1 = st.get("t1_off_minus_on", {})
-    if gap_t1.get("mean") is not None and gap_t1["min"] == gap_t1["max"] == 0.0:
+    if gap_t1.get("mean") is not None and st.get("n_runs_with_t1") == 0:
         parts.append(
-            "T1s on and off give the same thresholds: no run has a T1 before its wound closes "
-            "or opens."
+            "No run with T1s on has a T1 before its wound closes or opens, so T1s on and off "
+            "are the same runs."
         )
     elif gap_t1.get("mean") is not None:
         parts.append(
@@ -151,12 +158,22 @@ def explain_closure(ct: dict) -> str:
     ]
     free = ct.get("free_shift", {})
     if free.get("D") is not None and free.get("converged"):
-        parts.append(
-            f"Freeing a common shift of the threshold line (the censoring by t_max puts the "
-            f"simulated line above the true one) gives D = {free['D']:.2f} at a shift of "
-            f"{free['shift']:+.3f}: the exponent is not pinned down by these data, since it "
-            "moves with where delta is measured from by more than either fit's error."
+        why = (
+            "the censoring by t_max puts the simulated line above the true one"
+            if free["shift"] < 0
+            else "the fit puts the threshold above the simulated line"
         )
+        text = (
+            f"Freeing a common shift of the threshold line ({why}) gives D = {free['D']:.2f} "
+            f"at a shift of {free['shift']:+.3f}"
+        )
+        spread = max(ct.get("D_stderr") or 0.0, free.get("D_stderr") or 0.0)
+        if abs(free["D"] - ct["D"]) > spread:
+            text += (
+                ": the exponent is not pinned down by these data, since it moves with where "
+                "delta is measured from by more than either fit's error"
+            )
+        parts.append(text + ".")
     if mf.get("D_effective") is not None:
         parts.append(
             f"The mean field diverges only logarithmically at its threshold; over the same "

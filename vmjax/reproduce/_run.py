@@ -164,7 +164,7 @@ def _accuracy_check(study: Study, res, tissues, n_p0: int = 3) -> dict:
     for p in p0s[np.unique(np.linspace(0, p0s.size - 1, n_p0).round().astype(int))]:
         for lv in (lams[-1], lams[lams.size // 2]):
             hit = idx[np.isclose(p0, p) & np.isclose(lam, lv)]
-            if hit.size:
+            if hit.size and int(hit[0]) not in picks:
                 picks.append(int(hit[0]))
     rows_out, agree, rel = [], 0, []
     for i in picks:
@@ -328,8 +328,10 @@ def _study(study: Study, mode: str, out: Path, resume: bool, progress: bool) -> 
         grid={k: v for k, v in study.grid(mode).items()},
         outcomes=res.counts(),
         n_invalid=n_invalid(res.table),
+        t_max=T_MAX,
+        n_runs_with_t1=int(np.sum(np.asarray(res.table["n_t1"])[t1_mask(res.table, True)] > 0)),
         accuracy_check=accuracy,
-        sweep_s=round(t_sweep, 2),
+        sweep_s=round(t_sweep, 2),  # this call's (a resumed, finished sweep is only read)
         paper=dict(PAPER[study.name]),
         t1_on=line_summary(law_on[1]),
         t1_off=line_summary(law_off[1]),
@@ -365,7 +367,8 @@ def _study(study: Study, mode: str, out: Path, resume: bool, progress: bool) -> 
     if study.name == "hex-nw1" and law_on[1] is not None:
         law = closure_law(rows(res.table, on), law_on[1], T_MAX)
         perim = np.asarray(res.perimeter)[on]
-        _, phi = fit_phi_w(rows(table, on), t_grid, perim, tissues[0].tissue, mf)
+        # Valid runs only: a run through a folded cell has no meaningful perimeter curve.
+        _, phi = fit_phi_w(rows(res.table, on), t_grid, perim, tissues[0].tissue, mf)
         mf_d = _mean_field_exponent(law, mf, study.gamma, rows(table, on))
         extra = dict(
             closure_time=dict(
@@ -385,7 +388,7 @@ def _mean_field_exponent(law: dict, mf: dict, gamma: float, table: dict) -> dict
     logarithmically at its threshold, Eq. 12): an effective exponent to set beside D."""
     from ..analysis import fit_closure_times, mean_field_closure_time, theory_threshold
 
-    if law.get("delta_range") is None:
+    if law.get("fit") is None or "use" not in law:
         return dict(D_effective=None)
     p0 = float(np.median(np.asarray(table["p0"], dtype=float)[law["use"]]))
     lam_mf = max(float(theory_threshold(p0, gamma, **mf)), 0.0)
@@ -415,7 +418,7 @@ def reproduce(
     10 and Voronoi networks with N_W = 1, each swept over (p0, lambda_W) with T1s on and off to
     t_max = 10, Euler dt = 0.01 (the sweep defaults; 0.002 for N_W = 10, `Study.dt`), a
     sample of each study's runs checked against an adaptive solve. `mode="quick"` (default)
-    takes half the p0 resolution and 3 Voronoi networks (about 1,450 runs); `"full"` the
+    takes coarser grids and 3 Voronoi networks (about 1,450 runs); `"full"` the
     paper's resolution and 10 networks (about 9,900). Every figure is a PNG in `out`, the data
     behind it in `out/data/` (CSV, tissues as JSON) and the sweeps in `out/sweeps/<study>/`,
     written as they run: `resume=True` continues an interrupted call (finished sweeps are read
@@ -449,6 +452,13 @@ def reproduce(
     if mode not in ("quick", "full"):
         raise ValueError(f"mode must be 'quick' or 'full', got {mode!r}")
     out = Path(out)
+    if not resume:
+        done = [s.name for s in studies if (out / "sweeps" / s.name / "runs.csv").exists()]
+        if done:
+            raise ValueError(
+                f"{out} already holds the sweeps of {', '.join(done)}: continue them with "
+                "resume=True (--resume) or choose another folder"
+            )
     (out / "data").mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     figures: dict[str, Path] = {}

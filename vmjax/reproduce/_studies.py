@@ -107,8 +107,8 @@ class Study:
         return dict(n_wound=self.wound_cells, rho=float(np.mean(rho)), rho_w=float(np.mean(rho_w)))
 
 
-#: The studies of Figs. 4-6, in the order they run. `quick` halves the p0 resolution (and
-#: takes 3 Voronoi networks instead of 10); `full` is the paper's resolution.
+#: The studies of Figs. 4-6, in the order they run. `quick` takes coarser grids (and 3
+#: Voronoi networks instead of 10); `full` is the paper's resolution.
 STUDIES = (
     Study(
         "hex-nw1",

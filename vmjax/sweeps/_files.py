@@ -104,10 +104,11 @@ class SweepWriter:
         """Write each network as `tissues/<name>.json` (the wounded initial tissue), so that a
         run can be simulated again from the folder (`vmjax animate DIR --run N`)."""
         os.makedirs(os.path.join(self.out, "tissues"), exist_ok=True)
-        for n in named:
+        for n in named:  # written whole or not at all; always this sweep's networks
             path = tissue_path(self.out, n.name)
-            if not os.path.exists(path):
-                n.tissue.save(path)
+            tmp = path + ".tmp"
+            n.tissue.save(tmp)
+            os.replace(tmp, path)
 
     def append(self, runs: list[int], rows: dict, traces: dict) -> None:
         """Persist the completed `runs` (traces first, then their rows)."""
