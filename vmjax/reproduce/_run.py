@@ -217,7 +217,8 @@ def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> d
                 labels = [*(x.get_text() for x in old.get_texts()), h.get_label()]
                 old.remove()
                 ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16),
-                          ncols=3, frameon=False, fontsize="small")  # fmt: skip
+                          ncols=2, frameon=False,
+                          fontsize="small")  # fmt: skip
             bad = n_invalid(sub)
             note = f"\n{bad} of {len(sub['p0'])} runs passed through a folded cell" if bad else ""
             ax.set_title(f"{study.title}, T1s {'on' if t1 else 'off'}{note}")
