@@ -123,13 +123,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     summary["data"] = os.fspath(args.data)
     summary["version"] = vmjax.__version__
     if args.out is not None:
-        from .._plotting import save
-        from .._util import atomic_json
         from ..analysis import plot_fit
+        from ._outputs import write_summary
 
-        os.makedirs(args.out, exist_ok=True)
-        atomic_json(os.path.join(args.out, "fit.json"), summary)
-        save(plot_fit(result), os.path.join(args.out, "fit.png"), dpi=130)
+        write_summary(args.out, "fit", summary, lambda: plot_fit(result))
     if args.json:
         json.dump(summary, sys.stdout)
         sys.stdout.write("\n")

@@ -1,4 +1,5 @@
-"""Writing a simulation's outputs: result.json, trajectory.npz and figures."""
+"""Writing a command's outputs: a simulation's result.json, trajectory.npz and figures; the
+JSON summary and figure of a fit or a sensitivity."""
 
 from __future__ import annotations
 
@@ -11,7 +12,14 @@ from .. import __version__
 from .._plotting import new_axes, save
 from .._util import atomic_json
 
-__all__ = ["write_result"]
+__all__ = ["write_result", "write_summary"]
+
+
+def write_summary(out, stem: str, summary: dict, draw) -> None:
+    """`out/<stem>.json` (the summary) and `out/<stem>.png` (the figure `draw()` returns)."""
+    os.makedirs(out, exist_ok=True)
+    atomic_json(os.path.join(out, f"{stem}.json"), summary)
+    save(draw(), os.path.join(out, f"{stem}.png"), dpi=130)
 
 
 def write_result(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 from ._common import check_writable, enable_compilation_cache
@@ -75,13 +74,10 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
     summary = sens.summary()
     summary["version"] = vmjax.__version__
     if args.out is not None:
-        from .._plotting import save
-        from .._util import atomic_json
         from ..analysis import plot_sensitivity
+        from ._outputs import write_summary
 
-        os.makedirs(args.out, exist_ok=True)
-        atomic_json(os.path.join(args.out, "sensitivity.json"), summary)
-        save(plot_sensitivity(sens), os.path.join(args.out, "sensitivity.png"), dpi=130)
+        write_summary(args.out, "sensitivity", summary, lambda: plot_sensitivity(sens))
     if args.json:
         json.dump(summary, sys.stdout)
         sys.stdout.write("\n")

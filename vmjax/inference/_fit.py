@@ -110,6 +110,23 @@ def _model_times(theta, prob: _Problem):
     return jnp.maximum((prob.t - t0) / s, 0.0)
 
 
+def _meanfield_perimeter(ts, theta, mf):
+    """The mean-field wound perimeter at times `ts` (model units) at parameters `theta`, with
+    the sizes `mf = (n_cells, n_wound, rho, rho_w)`."""
+    n_cells, n_wound, rho, rho_w = mf
+    return theory.wound_perimeter_curve(
+        ts,
+        theta[FIT_PARAMETERS.index("p0")],
+        theta[FIT_PARAMETERS.index("lambda_w")],
+        gamma=theta[FIT_PARAMETERS.index("gamma")],
+        n_cells=n_cells,
+        n_wound=n_wound,
+        rho=rho,
+        rho_w=rho_w,
+        phi_w=theta[FIT_PARAMETERS.index("phi_w")],
+    )
+
+
 def _predict(theta, prob: _Problem, rec):
     """Model values `(n, k)` at the data times (data units), and whether they are valid."""
     ts = _model_times(theta, prob)
@@ -118,19 +135,8 @@ def _predict(theta, prob: _Problem, rec):
         series = {"perimeter": out.wound_perimeter, "area": out.wound_area}
         valid = out.valid
     else:
-        n_cells, n_wound, rho, rho_w = prob.mf
-        p = theory.wound_perimeter_curve(
-            ts,
-            theta[FIT_PARAMETERS.index("p0")],
-            theta[FIT_PARAMETERS.index("lambda_w")],
-            gamma=theta[FIT_PARAMETERS.index("gamma")],
-            n_cells=n_cells,
-            n_wound=n_wound,
-            rho=rho,
-            rho_w=rho_w,
-            phi_w=theta[FIT_PARAMETERS.index("phi_w")],
-        )
-        series = {"perimeter": p, "area": rho_w * p**2}
+        p = _meanfield_perimeter(ts, theta, prob.mf)
+        series = {"perimeter": p, "area": prob.mf[3] * p**2}
         valid = jnp.array(True)
     cols = []
     for m in prob.measures:
@@ -742,21 +748,9 @@ def _curve(runner, theta, data) -> dict:
             "area": np.interp(t_model, res.t, res.wound_area),
         }
     else:
-        n_c, n_w, r, r_w = (float(x) for x in prob.mf)
-        p = np.asarray(
-            theory.wound_perimeter_curve(
-                np.sort(t_model),
-                theta[FIT_PARAMETERS.index("p0")],
-                theta[FIT_PARAMETERS.index("lambda_w")],
-                gamma=theta[FIT_PARAMETERS.index("gamma")],
-                n_cells=n_c,
-                n_wound=n_w,
-                rho=r,
-                rho_w=r_w,
-                phi_w=theta[FIT_PARAMETERS.index("phi_w")],
-            )
-        )
-        series = {"perimeter": p, "area": r_w * p**2}
+        mf = tuple(float(x) for x in prob.mf)
+        p = np.asarray(_meanfield_perimeter(np.sort(t_model), theta, mf))
+        series = {"perimeter": p, "area": mf[3] * p**2}
     out = {"t": t_lab}
     for m in prob.measures:
         v = series[m]

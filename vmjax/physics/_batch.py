@@ -165,19 +165,7 @@ def _star_cv(y, topo):
 def _star_vmap(axis_size, in_batched, y, topo):
     y = _bcast(axis_size, y, in_batched[0])
     if not _any_batched(in_batched[1]):  # shared topology: batch on the last axis
-        xyb = jnp.transpose(y, (1, 2, 0))
-        m = star_margins(
-            xyb,
-            topo.edges,
-            topo.left,
-            topo.right,
-            topo.star_left,
-            topo.star_right,
-            topo.watch_left,
-            topo.watch_right,
-            topo.n_faces,
-        )
-        return jnp.min(m, axis=0), True
+        return star_margin(jnp.transpose(y, (1, 2, 0)), topo), True
     topo = _bcast(axis_size, topo, in_batched[1])
     n_b, n_f = y.shape[0], topo.n_faces
     xy, edges = _disjoint(y, topo.edges)
