@@ -1,8 +1,9 @@
 """Time of the paper's Fig. 4a sweep (496 runs) with `vmjax.sweep` from a cold start, against a
 hand-written single-core numba explicit-Euler sweep of the same grid, in the same run; and
-where the time goes.
+where the time goes. With `--voronoi`, the irregular sweep of issue 19 beside the hexagonal one;
+with `--watch`, the accuracy watch and float32 against float64.
 
-    python benchmarks/bench_sweep.py [--repeat 3] [--devices 2] [--voronoi]
+    python benchmarks/bench_sweep.py [--repeat 3] [--devices 2] [--voronoi] [--watch]
         [--out benchmarks/results/sweep.json]
 
 Case (issue 4): 225-cell hexagonal tissue, N_W = 1, gamma = 1.429, p0 = 2.90..3.80 step 0.03,
@@ -22,9 +23,17 @@ draws the four figures (`vmjax.analysis.sweep_figures`), as `vmjax sweep` does. 
 sweep is timed after its JIT compilation (also reported), before and after each repetition;
 ratios are against the mean of the two.
 
-`--voronoi` also times a sweep of 10 Voronoi networks (225 cells, 5 Lloyd iterations) x 9 p0
-(3.0..3.8) x 11 lambda_W (0..1), 990 runs with T1s, and the share of it spent on the host
-acting on the members' stops (T1s, folds, outcomes).
+`--voronoi` (issue 19's table): two whole `vmjax sweep --no-figures` processes, interleaved,
+`--repeat` times: the hexagonal Fig. 4a grid and 10 Voronoi networks (225 cells, 5 Lloyd
+iterations, gamma 1.84) x 9 p0 (3.0..3.8) x 11 lambda_W (0..1), 990 runs with T1s,
+`--invalid-tissue continue`; per member-step = wall time / the sum of `runs.csv`'s `n_steps`.
+Then the Voronoi sweep once more through `vmjax.sweep` in a child, for where its time goes
+(`SweepResult.timing`: the rounds, the host's work, the stops and their cost, the estimated
+time the devices waited for the host).
+
+`--watch`: the 10-cell wound of issue 19 (hexagonal 15 x 15, N_W = 10, p0 = 3.4, lambda_W =
+5.5, dt = 0.01; an adaptive solve closes it at 2.7746 with 8 T1s) and the Fig. 4a grid in
+float32 against float64 (outcomes run for run, closure times).
 """
 
 from __future__ import annotations
@@ -90,6 +99,8 @@ print(json.dumps(dict(
     outcome=[str(o) for o in res.table["outcome"]],
     closure_time=[None if not np.isfinite(c) else float(c) for c in res.table["closure_time"]],
     n_t1=int(res.table["n_t1"].sum()), n_steps=int(res.table["n_steps"].sum()),
+    restepped=int(np.sum(res.table["dt"] != 0.01)),
+    flagged=int(np.sum(res.table["status"] != "ok")),
     p0=res.table["p0"].tolist(), lambda_w=res.table["lambda_w"].tolist())))
 """
 
@@ -99,23 +110,120 @@ import jax
 jax.config.update("jax_num_cpu_devices", int(sys.argv[1]))
 import numpy as np
 import vmjax
-named = []
-for seed in range(10):
-    # 5 Lloyd iterations and the mean A0, as `vmjax sweep --network voronoi` makes them (not
-    # relaxed: the relaxation folds a cell of some of these networks).
-    t = vmjax.voronoi_tissue(225, seed, lloyd_iterations=5, preferred_area="mean")
-    named.append(vmjax.NamedTissue(f"voronoi-{seed}", vmjax.make_wound(t, 1), seed))
+from vmjax.sweeps import NetworkSpec, build_networks
+# The networks of `vmjax sweep --network voronoi --n-networks 10` (the one builder).
+named = build_networks(NetworkSpec(network="voronoi", n_networks=10))
 grid = dict(gamma=[1.84], p0=list(np.round(np.arange(3.0, 3.81, 0.1), 2)),
             lambda_w=list(np.round(np.arange(0.0, 1.01, 0.1), 2)))
-for rep in range(2):  # the first run compiles
-    t = time.perf_counter()
-    res = vmjax.sweep(named, grid, 10.0, t1=True)
-    wall = time.perf_counter() - t
+t = time.perf_counter()
+res = vmjax.sweep(named, grid, 10.0, t1=True, invalid_tissue="continue")
+wall = time.perf_counter() - t
 print(json.dumps(dict(
     wall_s=wall, timing=res.timing,
     n_runs=len(res), n_t1=int(res.table["n_t1"].sum()), n_steps=int(res.table["n_steps"].sum()),
     outcomes=res.counts(), failed=int(np.sum(res.table["outcome"] == "failed")))))
 """
+
+_CLI_SWEEPS = {
+    "hex": ["--p0", P0, "--lambda-w", LAMBDA],
+    "voronoi": [
+        "--network", "voronoi", "--n-networks", "10", "--gamma", "1.84",
+        "--p0", "3.0:3.8:0.1", "--lambda-w", "0:1:0.1", "--invalid-tissue", "continue",
+    ],
+}  # fmt: skip
+
+_WATCH = r"""
+import json, sys
+import jax
+jax.config.update("jax_num_cpu_devices", int(sys.argv[1]))
+import numpy as np
+import vmjax
+from vmjax.cli._sweep import parse_values
+ten = vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 10)
+row = vmjax.sweep(ten, dict(p0=[3.4], lambda_w=[5.5]), 10.0).rows()[0]
+sim = vmjax.simulate(ten, vmjax.Params(1.429, 3.4, 5.5), 10.0, solver="euler", dt=0.01)
+tissue = vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 1)
+grid = dict(gamma=[1.429], p0=parse_values("p0", sys.argv[2]),
+            lambda_w=parse_values("lambda_w", sys.argv[3]))
+a = vmjax.sweep(tissue, grid, 10.0, dtype="float32")
+b = vmjax.sweep(tissue, grid, 10.0)
+rel = np.abs(a.table["closure_time"] - b.table["closure_time"]) / b.table["closure_time"]
+print(json.dumps(dict(
+    ten_cell=dict(outcome=str(row["outcome"]), closure_time=float(row["closure_time"]),
+                  n_t1=int(row["n_t1"]), dt=float(row["dt"]), status=str(row["status"]),
+                  simulate=dict(closure_time=sim.closure_time, n_t1=int(sim.n_t1[-1]),
+                                dt=sim.config["dt"], status=sim.status)),
+    float32=dict(outcome_agreement=float(np.mean(a.table["outcome"] == b.table["outcome"])),
+                 closure_time_rel_diff_max=float(np.nanmax(rel)),
+                 status_ok=bool(np.all(a.table["status"] == "ok"))))))
+"""
+
+
+def _cli_sweep(kind: str, devices: int) -> dict:
+    """One whole `vmjax sweep --no-figures` process: wall time, member-steps, T1s."""
+    import csv
+
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ)
+        env.pop("XLA_FLAGS", None)
+        cli = [
+            sys.executable,
+            "-c",
+            "import sys; from vmjax.cli import main; sys.exit(main())",
+        ]
+        cmd = [*cli, "sweep", *_CLI_SWEEPS[kind], "--no-figures"]
+        cmd += ["--devices", str(devices), "--out", os.path.join(d, "s")]
+        t = time.perf_counter()
+        out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+        wall = time.perf_counter() - t
+        if out.returncode != 0:
+            raise RuntimeError(out.stderr[-3000:])
+        with open(os.path.join(d, "s", "runs.csv")) as f:
+            rows = list(csv.DictReader(f))
+    steps = sum(int(r["n_steps"]) for r in rows)
+    return dict(
+        wall_s=wall,
+        runs=len(rows),
+        member_steps=steps,
+        n_t1=sum(int(r["n_t1"]) for r in rows),
+        us_per_member_step=wall / steps * 1e6,
+        load=os.getloadavg()[0],
+    )
+
+
+def _issue_table(repeat: int, devices: int) -> dict:
+    """Issue 19's table: the hexagonal and the Voronoi sweep as whole processes, interleaved;
+    then where the Voronoi sweep's time goes."""
+    reps = []
+    for r in range(repeat):
+        hexa, vor = _cli_sweep("hex", devices), _cli_sweep("voronoi", devices)
+        ratio = vor["us_per_member_step"] / hexa["us_per_member_step"]
+        reps.append(dict(hex=hexa, voronoi=vor, ratio=ratio))
+        print(
+            f"table rep {r}: hex {hexa['wall_s']:.1f} s ({hexa['us_per_member_step']:.0f} us), "
+            f"voronoi {vor['wall_s']:.1f} s ({vor['us_per_member_step']:.0f} us, "
+            f"{vor['n_t1']} T1s): x{ratio:.2f}; load {os.getloadavg()[0]:.2f}",
+            flush=True,
+        )
+    v = _child(_VORONOI, devices)
+    tm = v["timing"]
+    v.pop("t_process", None)
+    v.update(
+        host_fraction=tm["host_s"] / v["wall_s"],
+        device_wait_fraction=tm["idle_s"] / v["wall_s"],
+        stop_cost_ms=1e3 * tm["stops_s"] / max(tm["stops"], 1),
+    )
+    print(json.dumps(v, indent=2), flush=True)
+    return dict(
+        case="issue 19's table: `vmjax sweep --no-figures` processes; hex: the Fig. 4a grid "
+        "(496 runs, T1s on); voronoi: 10 Voronoi networks (225 cells, 5 Lloyd iterations), "
+        "gamma 1.84, p0 3.0:3.8:0.1, lambda_W 0:1:0.1 (990 runs), --invalid-tissue continue",
+        repetitions=reps,
+        ratio_median=statistics.median(r["ratio"] for r in reps),
+        target_ratio=2.0,
+        voronoi_timing=v,
+        target_device_wait_fraction=0.15,
+    )
 
 
 def _load_reference():
@@ -168,13 +276,38 @@ def _breakdown(d) -> dict:
     )
 
 
-def main(argv=None):
+def _arguments(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--devices", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--voronoi", action="store_true", help="also time the 990-run Voronoi sweep")
+    ap.add_argument(
+        "--voronoi", action="store_true", help="also issue 19's table (the 990-run Voronoi sweep)"
+    )
+    ap.add_argument(
+        "--watch", action="store_true", help="also the accuracy watch and float32 against float64"
+    )
     ap.add_argument("--out", default=str(HERE / "results" / "sweep.json"))
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def _agreement(nb, vm) -> tuple[float, np.ndarray]:
+    """Outcomes and closure times of a vmjax child against the numba reference (no T1s
+    there): the fraction of equal outcomes, and the closure times' relative differences."""
+    codes = {0: "partial", 1: "closed", 2: "open", 3: "failed"}
+    nb_out = [codes[int(c)] for c in nb[0]]
+    order = np.lexsort((np.asarray(vm["lambda_w"]), np.asarray(vm["p0"])))
+    vm_out = [vm["outcome"][i] for i in order]
+    vm_ct = np.array(
+        [np.nan if vm["closure_time"][i] is None else vm["closure_time"][i] for i in order]
+    )
+    nb_ct = np.asarray(nb[1], dtype=float)
+    both = np.isfinite(vm_ct) & np.isfinite(nb_ct)
+    agree = float(np.mean([a == b for a, b in zip(vm_out, nb_out)]))
+    return agree, np.abs(vm_ct[both] - nb_ct[both]) / nb_ct[both]
+
+
+def main(argv=None):
+    args = _arguments(argv)
 
     import vmjax
     from vmjax.cli._sweep import parse_values
@@ -218,19 +351,8 @@ def main(argv=None):
             flush=True,
         )
 
-    # Agreement of outcomes and closure times with the numba reference (no T1s there).
-    codes = {0: "partial", 1: "closed", 2: "open", 3: "failed"}
-    nb_out = [codes[int(c)] for c in nb[0]]
     vm = reps[-1]["warm"]
-    order = np.lexsort((np.asarray(vm["lambda_w"]), np.asarray(vm["p0"])))
-    vm_out = [vm["outcome"][i] for i in order]
-    vm_ct = np.array(
-        [np.nan if vm["closure_time"][i] is None else vm["closure_time"][i] for i in order]
-    )
-    nb_ct = np.asarray(nb[1], dtype=float)
-    both = np.isfinite(vm_ct) & np.isfinite(nb_ct)
-    agree = float(np.mean([a == b for a, b in zip(vm_out, nb_out)]))
-    rel = np.abs(vm_ct[both] - nb_ct[both]) / nb_ct[both]
+    agree, rel = _agreement(nb, vm)
 
     def med(f):
         return statistics.median(f(r) for r in reps)
@@ -270,6 +392,9 @@ def main(argv=None):
         outcome_agreement_with_numba=agree,
         closure_time_rel_diff_max=float(rel.max()) if rel.size else None,
         vmjax_n_t1=vm["n_t1"],
+        # The accuracy watch on the grid (issue 19: at most 2% of the rows).
+        restepped_rows=vm["restepped"],
+        flagged_rows=vm["flagged"],
         vmjax_member_steps=steps,
         numba_member_steps=numba_steps,
         repetitions=[
@@ -290,15 +415,12 @@ def main(argv=None):
         date=time.strftime("%Y-%m-%d %H:%M"),
     )
     if args.voronoi:
-        v = _child(_VORONOI, args.devices)
-        v["host_stops_fraction"] = v["timing"]["stops_s"] / v["wall_s"]
-        v["host_fraction"] = v["timing"]["host_s"] / v["wall_s"]
-        result["voronoi"] = dict(
-            case="10 Voronoi networks (225 cells, 5 Lloyd iterations), N_W=1, gamma=1.84, "
-            "p0 3.0..3.8/0.1, lambda_W 0..1.0/0.1 (990 runs), t_max=10, T1 on, Euler dt=0.01",
-            **{k: v[k] for k in v if k != "t_process"},
-        )
-        print(json.dumps(result["voronoi"], indent=2), flush=True)
+        result["issue_19_table"] = _issue_table(args.repeat, args.devices)
+    if args.watch:
+        w = _child(_WATCH, args.devices, P0, LAMBDA)
+        w.pop("t_process", None)
+        result["watch"] = w
+        print(json.dumps(w, indent=2), flush=True)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)

@@ -57,7 +57,7 @@ print("mean field at these p0:", np.round(mf, 3))
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-va.plot_regime_diagram(res, ax=axes[0])
+va.plot_sweep_diagram(res, ax=axes[0])
 va.plot_threshold_fit(th, fit, ax=axes[1])
 fig.tight_layout()
 fig.savefig(os.environ.get("VMJAX_NOTEBOOK_OUT", "regime_diagram.png"), dpi=120)

@@ -62,12 +62,17 @@ data = FitData.from_arrays(t, perimeter=perimeter)
 # The mean-field ODE of `vmjax.theory` is a much cruder model (one wound, every cell the same),
 # with its own friction phi_W. Fitted for lambda_W and phi_W at a typical p0 it gives the
 # closure's time scale in a fraction of a second; its residuals show what it misses (on this
-# curve it cannot separate p0 from lambda_W at all: try `fit=("p0", "lambda_w", "phi_w")`).
+# curve it cannot separate p0 from lambda_W at all: try `fit=("p0", "lambda_w", "phi_w")`). Its
+# status compares the residuals with the noise the data show (estimated from neighbouring
+# samples): where they are far above it, it says "not a good fit" and `converged` is False.
 
 # %%
 mf = vmjax.fit(data, tissue, model="meanfield", fit=("lambda_w", "phi_w"),
                fixed=dict(gamma=1.0, p0=3.6))  # fmt: skip
 print({k: round(v, 3) for k, v in mf.estimates.items()}, mf.status)
+print(
+    "residuals / noise of the data:", {k: round(v, 2) for k, v in mf.quality["noise_ratio"].items()}
+)
 
 # %% [markdown]
 # ## 2. The vertex model, from a start 10-15% off
@@ -76,6 +81,7 @@ print({k: round(v, 3) for k, v in mf.estimates.items()}, mf.status)
 start = dict(p0=3.2, lambda_w=0.8)
 fit = vmjax.fit(data, tissue, fit=("p0", "lambda_w"), fixed=dict(gamma=1.0), start=start)
 print(fit.status)
+assert fit.converged, fit.status
 for name in fit.names:
     print(f"{name:9s} = {fit.estimates[name]:.4f} +- {fit.stderr[name]:.4f}")
 print(f"correlation {fit.correlation[0, 1]:+.3f}, {fit.n_iterations} steps, "

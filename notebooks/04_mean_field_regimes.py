@@ -62,6 +62,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+import vmjax.analysis as va
 import vmjax.theory as T
 
 small = os.environ.get("VMJAX_SMALL") == "1"
@@ -161,8 +162,9 @@ print(f"tau at delta = 1e-6: {tau_log[0]:.1f} (p0 {p0_log}, above lambda_clo), "
 fig, axes = plt.subplots(3, 3, figsize=(16, 14.5))
 
 # Row 1: the energy landscape, and what it does to the wound.
-T.plot_energy(axes[0, 0], p0_values=(3.5, 3.6, 3.7, 3.75, 3.85), lambda_w=0.0, n_wound=n_w,
-              x_range=(-2.0, 2.0), negative=True, gamma=gamma, n_cells=n_cells)  # fmt: skip
+va.plot_meanfield_energy(axes[0, 0], p0_values=(3.5, 3.6, 3.7, 3.75, 3.85), lambda_w=0.0,
+                         n_wound=n_w, x_range=(-2.0, 2.0), negative=True, gamma=gamma,
+                         n_cells=n_cells)  # fmt: skip
 axes[0, 0].set_title(r"$F$ at $\lambda_W = 0$ ($N_W = 10$): double well below $p_{0,bif}$"
                      "\n" r"($p_W < 0$ shaded: the even continuation, not physical)")  # fmt: skip
 axes[0, 0].set_xlabel(r"$p_W / p_W(0)$ (wound perimeter / initial)")
@@ -196,12 +198,12 @@ ax.set_title(r"mean-field wound perimeter $p_W(t)$ ($N_W = 10$)")
 ax.legend(fontsize=8)
 
 # Row 2: the regime diagrams and the threshold lines.
-T.plot_regime_diagram(axes[1, 0], n_wound=1, resolution=resolution, gamma=gamma,
-                      n_cells=n_cells, p0_range=(3.0, 3.9), legend=False)  # fmt: skip
-T.plot_regime_diagram(axes[1, 1], n_wound=10, resolution=resolution, gamma=gamma,
-                      n_cells=n_cells, p0_range=(3.0, 3.9), legend=False)  # fmt: skip
+va.plot_meanfield_regimes(axes[1, 0], n_wound=1, resolution=resolution, gamma=gamma,
+                          n_cells=n_cells, p0_range=(3.0, 3.9), legend=False)  # fmt: skip
+va.plot_meanfield_regimes(axes[1, 1], n_wound=10, resolution=resolution, gamma=gamma,
+                          n_cells=n_cells, p0_range=(3.0, 3.9), legend=False)  # fmt: skip
 handles = [Patch(color=c, label=f"regime {name}")
-           for c, name in zip(T.REGIME_COLORS, T.REGIME_NAMES)]  # fmt: skip
+           for c, name in zip(va.REGIME_COLORS, T.REGIME_NAMES)]  # fmt: skip
 handles += [
     Line2D([], [], color="k", label=r"$\lambda_{clo}$ (Eq. 10)"),
     Line2D([], [], color="C0", label=r"$\lambda_{bif}$ (exact)"),

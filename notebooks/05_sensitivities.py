@@ -180,10 +180,12 @@ print("mean-field elasticity:     ", {k: round(float(v), 3) for k, v in elastici
 # ## The figures
 #
 # `vmjax.analysis.plot_sensitivity` draws the derivatives of the perimeter curve with the
-# closure-time gradient in the legend; it is written beside the main figure.
+# closure-time gradient in the legend, into the axes it is given (here one of its own, written
+# beside the main figure).
 
 # %%
-sens_fig = va.plot_sensitivity(sens)
+sens_fig, sens_ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+va.plot_sensitivity(sens, ax=sens_ax)
 sens_fig.savefig(os.path.splitext(out)[0] + "_plot_sensitivity.png", dpi=100)
 
 symbol = {"gamma": r"\gamma", "p0": r"p_0", "lambda_w": r"\lambda_W"}

@@ -29,8 +29,7 @@
 # iterations), written to a TIFF file and read back as you would read your own. With a real
 # image, only the file name changes:
 #
-#     tissue = vmjax.from_label_image("my_labels.tif", pixel_size=0.25, preferred_area="own",
-#                                     wound=3)
+#     tissue = vmjax.from_label_image("my_labels.tif", pixel_size=0.25, wound=3)
 #     image = vmjax.read_image("my_membrane_channel.tif")   # for the pictures
 #
 # We then remove the three cells nearest the image centre, simulate, and draw the network over
@@ -90,18 +89,18 @@ print(f"label image {labels.shape[1]} x {labels.shape[0]} px with {labels.max()}
 # %% [markdown]
 # ## Import
 #
-# Written to a TIFF and read back, as a real segmentation would be. `preferred_area="own"` gives
-# each cell its own measured area as preferred area A0: with one A0 for all, cells of very
-# different sizes start far from equilibrium (`docs/images.md`). `wound=3` removes the three
-# cells nearest the image centre (a list of label ids, or `{"at": (X, Y), "n_cells": n}` for a
-# pixel position, pick other cells).
+# Written to a TIFF and read back, as a real segmentation would be. Each cell's preferred area
+# A0 is its own measured area (the default, `preferred_area="own"`): the image is a snapshot of
+# a tissue balanced with its own cell sizes, and with one A0 for all, cells of very different
+# sizes would start far from equilibrium (`docs/images.md`). `wound=3` removes the three cells
+# nearest the image centre (a list of label ids, or `{"at": (X, Y), "n_cells": n}` for a pixel
+# position, pick other cells).
 
 # %%
 with tempfile.TemporaryDirectory() as folder:
     path = os.path.join(folder, "labels.tif")
     tifffile.imwrite(path, labels)
-    tissue = vmjax.from_label_image(path, pixel_size=pixel_size, preferred_area="own",
-                                    wound=n_wound)  # fmt: skip
+    tissue = vmjax.from_label_image(path, pixel_size=pixel_size, wound=n_wound)
 meta = tissue.metadata
 print(f"{tissue.n_cells} cells kept, dropped: {dict(meta['dropped'])}")
 print(f"unit of length sqrt(mean cell area) = {meta['pixels_per_unit']:.1f} px = "

@@ -96,7 +96,15 @@ def test_stiff_parameters_fail_fast_and_say_which():
 
 
 def test_every_domain_is_documented():
-    """docs/simulate.md lists every argument's domain (a table row per entry of DOMAINS)."""
-    text = (Path(__file__).resolve().parents[1] / "docs" / "simulate.md").read_text()
+    """docs/simulate.md holds the table of every argument made from DOMAINS, as it is now
+    (`python docs/make_tables.py` regenerates it)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("make_tables", root / "docs" / "make_tables.py")
+    make_tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_tables)
+    text = (root / "docs" / "simulate.md").read_text()
+    assert make_tables.render(text) == text, "docs/simulate.md is stale: python docs/make_tables.py"
     rows = set(re.findall(r"^\| `([a-z0-9_]+)` \|", text, flags=re.M))
     assert set(DOMAINS) <= rows, sorted(set(DOMAINS) - rows)

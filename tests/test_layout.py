@@ -86,6 +86,25 @@ def test_stages_import_only_downwards():
     assert not bad, f"imports against the stage order: {bad}"
 
 
+def test_stages_do_not_import_the_public_api():
+    """`import vmjax` or `import vmjax.x` inside a stage (at any depth, in functions too) reaches
+    the public API, which only the command line may use: a stage imports what it needs from the
+    stages below it, by relative imports."""
+    bad = []
+    for module, path in _modules():
+        if module == "vmjax" or _stage(module) == "cli":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name == "vmjax" or alias.name.startswith("vmjax."):
+                        bad.append((module, alias.name, node.lineno))
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                if node.module and (node.module == "vmjax" or node.module.startswith("vmjax.")):
+                    bad.append((module, node.module, node.lineno))
+    assert not bad, f"stages importing vmjax's public API: {bad}"
+
+
 def test_no_private_names_cross_modules():
     bad = [
         (module, target, name)

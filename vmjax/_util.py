@@ -113,9 +113,14 @@ class _NoBar:
 
 
 def progress_bar(enabled: bool, **kwargs):
-    """A `tqdm` bar with `kwargs` (total, unit, desc, ...), or a no-op stand-in when disabled."""
+    """A `tqdm` bar with `kwargs` (total, unit, desc, ...), or a no-op stand-in when disabled.
+
+    The bar is drawn only when stderr is a terminal (tqdm's `disable=None`): a log redirected
+    to a file gets no carriage-return frames. `VMJAX_PROGRESS=1` draws it anyway.
+    """
     if not enabled:
         return _NoBar()
     from tqdm.auto import tqdm
 
-    return tqdm(**kwargs)
+    force = os.environ.get("VMJAX_PROGRESS", "") == "1"
+    return tqdm(disable=False if force else None, **kwargs)

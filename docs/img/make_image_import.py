@@ -15,9 +15,8 @@ from vmjax._plotting import save
 data = Path(
     os.environ.get("VMJAX_TEST_DATA", Path(__file__).resolve().parents[3] / "shared" / "data")
 )
-tissue = vmjax.mesh.from_pyvertexmodel(
-    data / "pyvertexmodel-wingdisc150" / "wing_disc_150.mat", preferred_area="own"
-)
+# Each cell's own area is its preferred area (the importers' default, docs/images.md).
+tissue = vmjax.mesh.from_pyvertexmodel(data / "pyvertexmodel-wingdisc150" / "wing_disc_150.mat")
 wounded = vmjax.make_wound(tissue, 1)
 r = vmjax.simulate(
     wounded, vmjax.Params(gamma=1.0, p0=3.6, lambda_w=0.6), 6.0, snapshot_times=[1.0]

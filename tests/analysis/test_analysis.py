@@ -314,7 +314,7 @@ def test_threshold_line_noise_within_errors_and_monte_carlo():
         (([3.0, 3.1, 3.2], [0.5, 0.4]), "equal lengths"),
         (([3.0, 3.1], [0.5, 0.4], [0.1, 0.0]), "positive"),
         (([3.0, 3.0, 3.0], [0.5, 0.4, 0.3]), "one p0"),
-        (([3.0, 3.1, 3.2], [0.5, 0.5, 0.5]), "slope"),
+        (([3.0, 3.1, 3.2], [0.5, 0.5, 0.5]), "does not depend on p0"),
         (([[3.0, 3.1]], [[0.5, 0.4]]), "1-D"),
         (("abc", [0.5]), "numbers"),
     ],
@@ -474,7 +474,7 @@ def test_sweep_figures_skip_what_the_data_cannot_support(tmp_path):
     report = va.sweep_figures(both, out_dir=tmp_path / "groups", dpi=72, theory=False)
     assert len(report.paths) == 6 and all("wound_cells" in k for k in report.paths)
     with pytest.raises(ValueError, match="select"):
-        va.plot_regime_diagram(both)
+        va.plot_sweep_diagram(both)
 
 
 def test_sweep_figure_titles_name_the_network(tmp_path, monkeypatch):
@@ -519,7 +519,7 @@ def test_sweep_figure_titles_name_the_network(tmp_path, monkeypatch):
     res.table = several
     assert sf.network_descriptions(res, several) == {"voronoi": "Voronoi, 2 networks of 100 cells"}
     assert sf.network_descriptions(several, several) == {"voronoi": "Voronoi, 2 networks"}
-    ax = va.plot_regime_diagram(res.table | dict(tissue=np.array(["tissue-3"] * len(table["p0"]))))
+    ax = va.plot_sweep_diagram(res.table | dict(tissue=np.array(["tissue-3"] * len(table["p0"]))))
     assert ax.get_title().startswith("$N_W = 1$")
 
 
@@ -529,7 +529,7 @@ def test_plot_functions_on_given_axes(tmp_path):
     table, t, perim = synthetic_sweep(n_tissues=3, spread=0.05, seed=9)
     fig = Figure(figsize=(10, 8), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
-    assert va.plot_regime_diagram(table, ax=axes[0], theory=False) is axes[0]
+    assert va.plot_sweep_diagram(table, ax=axes[0], theory=False) is axes[0]
     va.plot_perimeter_traces(t, perim, table, ax=axes[1], lambda_w=0.5, p0=[3.02, 3.32, 3.62])
     th = va.closure_thresholds(table)
     fit = va.fit_threshold_line(*va.threshold_points(th))
@@ -644,3 +644,118 @@ def test_perimeter_traces_mean_stops_with_the_first_network():
     mean = np.asarray(ax.get_lines()[len(rows)].get_ydata())
     first_end = min(np.flatnonzero(np.isfinite(p))[-1] for p in perim[rows])
     assert np.all(np.isfinite(mean[: first_end + 1])) and np.all(np.isnan(mean[first_end + 1 :]))
+
+
+# ----------------------------------------------------------------------------------------------
+# A threshold that does not depend on p0; runs that stop between two records.
+# ----------------------------------------------------------------------------------------------
+
+
+def test_a_flat_threshold_line_is_refused_or_flat():
+    """Equal thresholds give a zero slope up to round-off (1e-15 here, which put B at
+    -3e14): refused with what it means, or with `allow_flat` a flat line whose B is NaN."""
+    import vmjax
+
+    p0, lam, sigma = [2.9, 3.2, 3.5, 3.8], [0.45] * 4, [0.05] * 4
+    with pytest.raises(vmjax.DataError, match="does not depend on p0 over the points"):
+        va.fit_threshold_line(p0, lam, sigma)
+    flat = va.fit_threshold_line(p0, lam, sigma, allow_flat=True)
+    assert flat.A == 0.0 and flat.slope == 0.0 and np.isnan(flat.B) and np.isnan(flat.B_stderr)
+    assert flat.A_stderr > 0 and np.isfinite(flat.A_stderr)
+    np.testing.assert_allclose(flat([3.0, 3.6]), 0.45)
+    lo, hi = flat.band(3.3)
+    assert lo < 0.45 < hi
+    # A real slope is untouched by `allow_flat`.
+    line = va.fit_threshold_line(p0, [0.9, 0.6, 0.3, 0.0], sigma, allow_flat=True)
+    assert line.B == pytest.approx(3.8) and line.A == pytest.approx(1.0)
+
+
+def test_sweep_figures_of_a_flat_threshold_draw_what_they_can(tmp_path):
+    """A threshold the same at every p0 (A = 0): the figures are drawn (the regime diagram
+    without a line, the threshold fit with the flat one, the closure times against it), and
+    the note says what a flat line means instead of "B = -a/b is undefined"."""
+    table, t, perim = synthetic_sweep(a=0.0)
+    th = va.closure_thresholds(table)
+    assert np.unique(va.threshold_points(th)[1]).size == 1  # the same bracket at every p0
+    report = va.sweep_figures(table, t, perim, tmp_path, dpi=60)
+    _check_pngs(report, NAMES)
+    note = report.skipped["threshold_line"]
+    assert "does not depend on p0 over this range" in note and "B" in note
+    assert "-a/b" not in note
+    assert list(report.skipped) == ["threshold_line"]
+
+
+def test_flat_threshold_figure_says_so_in_its_legend():
+    from vmjax.analysis._sweep_figures import _label_flat
+
+    table, _, _ = synthetic_sweep(a=0.0)
+    th = va.closure_thresholds(table)
+    flat = va.fit_threshold_line(*va.threshold_points(th), allow_flat=True)
+    ax = va.plot_threshold_fit(th, flat, theory=False)
+    _label_flat(ax, flat, 3.35)
+    labels = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert any("$B$ undefined" in x for x in labels) and not any("nan" in x for x in labels)
+
+
+def _fast_closer():
+    """Three runs on a grid of records every 0.1: one closes at t = 0.05, before the first
+    record after 0; one at 0.43, between records; one opens at t = 0.67."""
+    t = np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 10)
+    perim = np.full((3, t.size), np.nan)
+    perim[:, 0] = 4.0
+    perim[1, 1:5] = 4.0 - 6.0 * t[1:5]
+    perim[2, 1:7] = 4.0 + 1.0 * t[1:7]
+    table = dict(
+        run=np.arange(3),
+        gamma=np.full(3, 1.429),
+        p0=np.array([3.7, 3.5, 3.3]),
+        lambda_w=np.full(3, 2.0),
+        tissue=np.array(["hex"] * 3),
+        wound_cells=np.full(3, 10),
+        t1=np.ones(3, dtype=bool),
+        outcome=np.array(["closed", "closed", "open"]),
+        closure_time=np.array([0.05, 0.43, np.nan]),
+        t_final=np.array([0.05, 0.43, 0.67]),
+        perimeter_final=np.array([0.5, 0.5, 4.67]),
+        status=np.array(["ok"] * 3),
+    )
+    return t, perim, table
+
+
+def test_perimeter_traces_mark_a_run_that_stops_between_records():
+    """Each marker sits where its run stopped (the table's t_final, perimeter_final), not at
+    its last record: a run closing before the first record after 0 has its marker (it was at
+    t = 0, under every other line's start) and its line."""
+    t, perim, table = _fast_closer()
+    ax = va.plot_perimeter_traces(t, perim, table)
+    closed, opened = ax.collections[:2]
+    np.testing.assert_allclose(sorted(map(tuple, closed.get_offsets())),
+                               [(0.05, 0.125), (0.43, 0.125)])  # fmt: skip
+    np.testing.assert_allclose(opened.get_offsets(), [(0.67, 4.67 / 4.0)])
+    # Each line is drawn on to its stop: the fast one from (0, 1) to (0.05, 0.125).
+    ends = {round(float(np.asarray(ln.get_xdata())[np.isfinite(ln.get_ydata())][-1]), 9)
+            for ln in ax.get_lines()}  # fmt: skip
+    assert {0.05, 0.43, 0.67} <= ends
+    # Without t_final and perimeter_final, the markers are at the last records.
+    bare = {k: v for k, v in table.items() if k not in ("t_final", "perimeter_final")}
+    ax = va.plot_perimeter_traces(t, perim, bare)
+    np.testing.assert_allclose(sorted(map(tuple, ax.collections[0].get_offsets())),
+                               [(0.0, 1.0), (0.4, 0.4)])  # fmt: skip
+
+
+def test_perimeter_traces_legend_hides_no_marker():
+    """The legend lies below the axes and their x label: inside ("best"), it covered the
+    markers of the fastest-closing runs of the full N_W = 10 study, which end low and early."""
+    t, perim, table = _fast_closer()
+    ax = va.plot_perimeter_traces(t, perim, table)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(ax.figure)
+    canvas.draw()  # the constrained layout, as when saved
+    renderer = canvas.get_renderer()
+    legend = ax.get_legend().get_window_extent(renderer)
+    label = ax.xaxis.label.get_window_extent(renderer)
+    assert legend.y1 <= label.y0 + 1e-6 and legend.y0 >= 0
+    for c in ax.collections:
+        for x, y in ax.transData.transform(c.get_offsets()):
+            assert not legend.contains(x, y)

@@ -99,3 +99,59 @@ def test_animate_refuses_a_sweep_network_file_that_is_not_the_swept_one(
     (other / "tissues" / "hex.json").write_text(json.dumps(data))
     assert main(["animate", str(other), "--run", "0", "--out", str(tmp_path / "w.gif")]) == 2
     assert "not the network 'hex' that this sweep ran" in capsys.readouterr().err
+
+
+def test_animate_a_run_of_a_multi_process_sweep(tmp_path, capsys):
+    """A sweep shared by two processes (`out/process-0/`, `out/process-1/`, each with its own
+    tissues/): `--run N` finds run N in whichever folder holds it."""
+    import vmjax
+
+    tissue = vmjax.make_wound(vmjax.hexagonal_tissue(7, 7), 1)  # as `sweep_dir`: compiled once
+    grid = dict(gamma=[1.0], p0=[3.5], lambda_w=[0.2, 0.8])
+    out = tmp_path / "shared"
+    for i in range(2):
+        vmjax.sweep([tissue], grid, 4.0, out=out, process=(i, 2), progress=False)
+    assert sorted(p.name for p in out.iterdir()) == ["process-0", "process-1"]
+    gif = tmp_path / "run1.gif"  # run 1 is process 1's
+    argv = ["animate", str(out), "--run", "1", "--out", str(gif), "--frames", "2"]
+    assert main(argv) == 0, capsys.readouterr().err
+    with Image.open(gif) as im:
+        assert im.n_frames == 2
+    assert main(["animate", str(out), "--run", "2", "--out", str(tmp_path / "w.gif")]) == 2
+    assert "no run 2 (runs 0 to 1)" in capsys.readouterr().err
+
+
+def test_animate_refuses_a_run_number_for_a_simulate_folder(run_dir, tmp_path, capsys):
+    gif = tmp_path / "w.gif"
+    assert main(["animate", str(run_dir), "--run", "3", "--out", str(gif)]) == 2
+    err = capsys.readouterr().err
+    assert "--run 3" in err and "one vmjax simulate run" in err and not gif.exists()
+
+
+def test_frame_legend_lies_inside_the_figure(run_dir, tmp_path):
+    """The legend under the tissue panel fits in the frame (it was cut off by the bottom
+    edge): drawn, written to a PNG, and its box checked against the figure's."""
+    from types import SimpleNamespace
+
+    import matplotlib.pyplot as plt
+
+    from vmjax.analysis import load_run
+    from vmjax.analysis._animation import _frame_drawer
+
+    run = load_run(run_dir)
+    rec = run["recorded"]  # what the frames read of a re-run: its record
+    res = SimpleNamespace(t=rec["t"], wound_area=rec["wound_area"], outcome=rec["outcome"],
+                          wound_perimeter=rec["wound_perimeter"],
+                          closure_time=rec["closure_time"])  # fmt: skip
+    fig, draw = _frame_drawer(run["tissue"], res, [0.5])
+    try:
+        draw(1.0, run["tissue"])
+        fig.savefig(tmp_path / "frame.png", dpi=90)
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            box = ax.get_legend().get_window_extent(renderer)
+            assert box.y0 >= 0 and box.x0 >= 0, box
+            assert box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1, box
+    finally:
+        plt.close(fig)
+    assert (tmp_path / "frame.png").stat().st_size > 10_000

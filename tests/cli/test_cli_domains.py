@@ -162,7 +162,9 @@ def test_reference_preset_on_a_wounded_file(capsys, tmp_path):
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     result = json.loads((tmp_path / "r" / "result.json").read_text())
-    assert result["protocol"] == {"relax_time": 0.0, "preset": "reference", "network": str(path)}
+    # The protocol is the run's NetworkSpec (the one provenance record) and the preset.
+    expect = {"relax_time": 0.0, "preset": "reference", "network": str(path), "wound_cells": 0}
+    assert expect.items() <= result["protocol"].items()
     # An intact file under the preset: relaxed 2.5 tau_mu, then wounded; recorded.
     intact = tmp_path / "intact.json"
     vmjax.hexagonal_tissue(7, 7).save(intact)

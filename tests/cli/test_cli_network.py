@@ -1,6 +1,8 @@
 """`vmjax network from-image` and `vmjax network show`, and `--network FILE` with their output."""
 
 import json
+import os
+import pathlib
 import subprocess
 import sys
 
@@ -60,6 +62,7 @@ def test_from_image_labels_writes_tissue_and_plot(images, tmp_path, capsys):
     assert s["n_cells"] == 48 and s["n_wound_cells"] == 1 and s["pixel_size"] == 0.2
     t = vmjax.load_tissue(out)
     assert t.has_wound and t.metadata["pixel_size"] == 0.2
+    assert np.allclose(t.A0, t.cell_areas())  # each cell's own area, by default
     assert t.metadata["source"] == str(images / "labels.npy")
     assert png.stat().st_size > 10_000
 
@@ -151,3 +154,48 @@ def test_bad_image_from_a_shell_has_no_traceback(tmp_path):
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and r.stderr.startswith("vmjax: error:")
     assert "bad.tif" in r.stderr
+
+
+# Real data under their own licences, outside the repository (never copied into it).
+DATA = pathlib.Path(
+    os.environ.get(
+        "VMJAX_TEST_DATA", pathlib.Path(__file__).resolve().parents[3] / "shared" / "data"
+    )
+)
+EPITOOLS = DATA / "epitools-skeleton" / "Outline_0_000.tif"
+WINGDISC = DATA / "pyvertexmodel-wingdisc150" / "wing_disc_150.mat"
+
+
+def _import_epitools(tmp_path, capsys, *flags):
+    out = tmp_path / "tissue.json"
+    argv = ["network", "from-image", str(EPITOOLS), "--kind", "skeleton", "--out", str(out)]
+    assert main([*argv, *flags]) == 0
+    capsys.readouterr()
+    return out
+
+
+def _simulate(capsys, network, *flags, rc=0):
+    got = main(["simulate", "--network", str(network), *flags, "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert got == rc, s
+    return s
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not EPITOOLS.exists(), reason=f"EpiTools skeleton not found at {EPITOOLS}")
+@pytest.mark.skipif(not WINGDISC.exists(), reason=f"wing-disc geometry not found at {WINGDISC}")
+def test_real_segmented_tissues_simulate_with_every_default(tmp_path, capsys):
+    """Issue 17: imported with every default and simulated with every default of `simulate`
+    (t_max 10), intact and with a one-cell wound, the EpiTools tissue and the wing disc run
+    with status ok (each cell's own area its A0: docs/images.md).
+    `python -m pytest -m slow tests/cli/test_cli_network.py -k every_default` (~1 min)."""
+    wingdisc = tmp_path / "wingdisc.json"
+    vmjax.mesh.from_pyvertexmodel(WINGDISC).save(wingdisc)
+    for network in (_import_epitools(tmp_path, capsys), wingdisc):
+        for wound, outcome in (("0", "none"), ("1", "closed")):
+            s = _simulate(capsys, network, "--wound-cells", wound)
+            assert s["status"] == "ok" and s["outcome"] == outcome, (network, s["status"])
+    # The old default, A0 = the mean area: a cell loses its star shape at once.
+    mean = _import_epitools(tmp_path, capsys, "--preferred-area", "mean")
+    s = _simulate(capsys, mean, "--wound-cells", "0", rc=1)
+    assert s["outcome"] == "failed" and s["t_final"] < 0.1 and "star" in s["status"]

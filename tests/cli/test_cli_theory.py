@@ -1,4 +1,4 @@
-"""Tests of the `vmjax theory` command (vmjax/_cli_theory.py), driven in-process."""
+"""Tests of the `vmjax theory` command (vmjax/cli/_theory.py), driven in-process."""
 
 import argparse
 import json
@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 import vmjax.theory as T
+from vmjax._domains import InputError
+from vmjax.cli import main
 from vmjax.cli._theory import add_theory_parser
 
 
@@ -131,15 +133,38 @@ def test_figures(tmp_path, capsys):
         (["diagram", "--out", "x.png", "--p0-min", "4", "--p0-max", "3"], "--p0-min"),
     ],
 )
-def test_bad_arguments_raise_value_error(argv, message, capsys):
+def test_bad_arguments_raise_input_error(argv, message, capsys):
     try:
         args = _parser().parse_args(["theory", *argv])
     except SystemExit as e:  # refused by the flag's domain already (vmjax._domains)
         assert e.code == 2 and message in capsys.readouterr().err
         return
-    with pytest.raises(ValueError, match=message) as info:
+    with pytest.raises(InputError, match=message) as info:
         args.func(args)
     assert "\n" not in str(info.value)
+    # Named by the option, never by the API's argument name.
+    assert "n_wound" not in str(info.value) and "p0_range" not in str(info.value)
+
+
+def test_bad_input_exits_2_with_one_line(capsys):
+    argv = ["theory", "thresholds", "--p0", "3.6", "--wound-cells", "225"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--wound-cells 225: must be smaller than --n-cells" in err
+
+
+def test_defaults_are_the_theorys(capsys):
+    # --gamma and --n-cells left out take vmjax.theory's defaults (defined once there).
+    got = _json(["thresholds", "--p0", "3.6", "--wound-cells", "3"], capsys)
+    assert np.isclose(got["lambda_bif"], T.lambda_bif(3.6, n_wound=3))
+    table = _run(["thresholds", "--p0", "3.6", "--wound-cells", "3"], capsys)
+    assert "gamma = 1.429" in table and "N_C = 225" in table
+
+
+def test_help_says_the_tension_is_constant(capsys):
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["theory", "regime", "--help"])
+    assert "a constant" in capsys.readouterr().out
 
 
 def test_unwritable_output_is_an_os_error(tmp_path):

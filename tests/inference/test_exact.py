@@ -364,3 +364,116 @@ def test_voronoi_200_closure_time():
     fd = _differences(tissue, theta, jnp.zeros(0), result, np.zeros(0, dtype=int), [])[0]
     np.testing.assert_allclose(J, fd, rtol=1e-4)
     np.testing.assert_allclose(J, [1.190, -4.783, -5.169], atol=2e-3)
+
+
+# ------------------------------------------------------------------------ a ramped tension
+RAMP = np.array([0.1, 1.0, 0.5, 0.2])  # lambda_0, lambda_1, t_on, t_ramp: settled at t = 1.1
+RAMP_TS = np.array([0.3, 0.9, 1.3, 1.7])  # closure at 1.83 (two T1s before the gate, three after)
+RAMP_T_MAX = 4.0
+
+
+def _ramp_params(x):
+    return vmjax.Params(1.0, 3.6, vmjax.Ramp(x[0], x[1], x[2], x[3]))
+
+
+@pytest.fixture(scope="module")
+def ramp_run():
+    """The 64-cell Voronoi wound under `Ramp(0.1, 1, 0.5, 0.2)`: it recoils (by 32%), then
+    closes at 1.83 with T1s before and after the tension settles (t_on + 3 t_ramp = 1.1)."""
+    tissue = vmjax.make_wound(vmjax.voronoi_tissue(64, 1), 1)
+    result = vmjax.simulate(tissue, _ramp_params(RAMP), RAMP_T_MAX, **TIGHT)
+    assert result.outcome == "closed" and result.n_t1[-1] == 5
+    t1 = [t for t, kind, _ in result.t1_events if kind == "t1"]
+    assert min(t1) < 1.1 < max(t1) < result.closure_time
+    assert result.wound_area.max() > 1.2 * result.wound_area[0]  # a recoil
+    return tissue, result, record(result)
+
+
+def _ramp_outputs(rec, mode):
+    def f(x):
+        o = exact_replay(rec, _ramp_params(x), jnp.asarray(RAMP_TS), mode=mode)
+        return jnp.concatenate([o.wound_area, o.closure_time[None]]), (o.valid, o.reason)
+
+    return f
+
+
+@pytest.fixture(scope="module")
+def ramp_differences(ramp_run):
+    """Central differences of `simulate` re-run (the same schedule of T1s at every point) of
+    the area samples and the closure time w.r.t. the four ramp parameters."""
+    tissue, result, _ = ramp_run
+    cols = []
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = H
+        out = []
+        for x in (RAMP + e, RAMP - e):
+            r = vmjax.simulate(tissue, _ramp_params(x), RAMP_T_MAX, save_ts=RAMP_TS, **TIGHT)
+            assert _ops(r) == _ops(result) and r.outcome == "closed", "schedule changed"
+            out.append(np.append(r.wound_area[: RAMP_TS.size], r.closure_time))
+        cols.append((out[0] - out[1]) / (2 * H))
+    return np.stack(cols, axis=1)
+
+
+def test_ramp_record_gates_the_open_stop(ramp_run):
+    """The segment `simulate` ends at t_settled is a row of its own; the rows before it are
+    gated and do not watch the opening level, the rows after it do."""
+    _, result, rec = ramp_run
+    n = int(rec.n_rows)
+    gated, gate_end = np.asarray(rec.gated)[:n], np.asarray(rec.gate_end)[:n]
+    (k,) = np.flatnonzero(gate_end)
+    assert np.asarray(rec.t_end)[k] == pytest.approx(1.1, abs=1e-12)
+    assert gated[: k + 1].all() and not gated[k + 1 :].any()
+    watch_open = np.asarray(rec.watch)[:n, 1]
+    assert not watch_open[: k + 1].any() and watch_open[k + 1 :].all()
+    # Its leaves are the ramp's fields, so the replay is a function of them.
+    assert isinstance(rec.params.lambda_w, vmjax.Ramp)
+    o = exact_replay(rec, ts=jnp.asarray(result.t))
+    assert bool(o.valid)
+    np.testing.assert_allclose(o.wound_area, result.wound_area, rtol=1e-8, atol=1e-10)
+    assert float(o.closure_time) == pytest.approx(result.closure_time, abs=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["forward", pytest.param("reverse", marks=pytest.mark.slow)])
+def test_ramp_derivatives_match_differences_of_simulate(ramp_run, ramp_differences, mode):
+    """d(area samples, closure time) / d(lambda_0, lambda_1, t_on, t_ramp): the T1 times, the
+    closure and the end of the gated segment move with t_on and t_ramp (issue 17)."""
+    _, _, rec = ramp_run
+    f = _ramp_outputs(rec, mode)
+    jac = jax.jacfwd if mode == "forward" else jax.jacrev
+    J, (valid, reason) = jac(f, has_aux=True)(jnp.asarray(RAMP))
+    assert bool(valid), INVALID.describe(reason)
+    np.testing.assert_allclose(np.asarray(J), ramp_differences, rtol=1e-4, atol=ATOL)
+    assert np.all(np.abs(ramp_differences[-1, 1:]) > 1e-2)  # the closure moves with each
+
+
+def test_ramp_validity_follows_the_gate(ramp_run):
+    """A move of t_on that puts a T1 on the other side of t_settled changes the schedule of
+    `simulate` (its segments end at t_settled): the replay says so; a recording of a constant
+    tension replayed with a ramp (or the reverse) does not hold; `Ramp(l, l)` is the constant."""
+    tissue, result, rec = ramp_run
+    ts = jnp.asarray(RAMP_TS)
+    moves = {
+        "t_on + 0.1": ([0, 0, 0.1, 0], 0),  # every event later, the same schedule
+        "t_ramp + 0.03": ([0, 0, 0, 0.03], 0),  # settles at 1.19, before the T1 at 1.192
+        "t_ramp + 0.05": ([0, 0, 0, 0.05], INVALID.UNSCHEDULED),  # the T1 before it, at 1.193
+        "t_on - 0.1": ([0, 0, -0.1, 0], INVALID.UNSCHEDULED),  # a T1 fewer
+    }
+    for name, (dx, bit) in moves.items():
+        x = RAMP + np.asarray(dx, dtype=float)
+        o = exact_replay(rec, _ramp_params(x), ts)
+        r = vmjax.simulate(tissue, _ramp_params(x), RAMP_T_MAX, **TIGHT)
+        same = [(s.t1 > s.t0, s.ops) for s in r.schedule] == [
+            (s.t1 > s.t0, s.ops) for s in result.schedule
+        ]
+        assert bool(o.valid) == same and int(o.reason) == bit, (name, INVALID.describe(o.reason))
+        if same:
+            assert float(o.closure_time) == pytest.approx(r.closure_time, abs=1e-8)
+    constant = vmjax.simulate(tissue, vmjax.Params(1.0, 3.6, 0.6), T_MAX, **TIGHT)
+    rec_c = record(constant)
+    as_ramp = exact_replay(rec_c, _ramp_params(RAMP), ts)
+    assert int(as_ramp.reason) & INVALID.GATE
+    same = exact_replay(rec_c, vmjax.Params(1.0, 3.6, vmjax.Ramp(0.6, 0.6, 0.5, 0.2)), ts)
+    plain = exact_replay(rec_c, vmjax.Params(1.0, 3.6, 0.6), ts)
+    assert bool(same.valid)
+    np.testing.assert_allclose(same.wound_area, plain.wound_area, rtol=1e-12)

@@ -12,8 +12,9 @@ import pytest
 import vmjax
 from vmjax import theory
 from vmjax.cli import main
-from vmjax.inference import FitData, load_data
+from vmjax.inference import FitData, FitOptions, load_data
 from vmjax.inference import _fit as fit_module
+from vmjax.inference import _model as model_module
 
 # ------------------------------------------------------------------------------ data files
 BAD_FILES = [
@@ -35,7 +36,7 @@ BAD_FILES = [
 def test_malformed_data_files(text, message, tmp_path, capsys):
     path = tmp_path / "data.csv"
     path.write_text(text)
-    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(vmjax.DataError, match=message.replace("(", r"\(").replace(")", r"\)")):
         load_data(path)
     # The command line: one line naming the file, exit 2, nothing written.
     out = tmp_path / "out"
@@ -48,7 +49,7 @@ def test_malformed_data_files(text, message, tmp_path, capsys):
 def test_fewer_observations_than_parameters(tmp_path):
     path = tmp_path / "two.csv"
     path.write_text("t,perimeter\n0,3.7\n1,3.1\n")
-    with pytest.raises(ValueError, match="2 observations for 3 parameters"):
+    with pytest.raises(vmjax.DataError, match="2 observations for 3 parameters"):
         vmjax.fit(path, model="meanfield", fit=("gamma", "p0", "lambda_w"))
 
 
@@ -59,8 +60,12 @@ def test_curves_and_window():
     assert d.curve_names == ("a", "b") and d.n == 6
     w = d.window(0.5, 2)
     assert w.n == 4 and np.all(w.t >= 0.5)
-    with pytest.raises(ValueError, match="no observation lies in the fit window"):
+    with pytest.raises(vmjax.ArgumentError, match="t_start = 5: is after every observation"):
         d.window(5, 6)
+    with pytest.raises(vmjax.ArgumentError, match="t_end = -1: is before every observation"):
+        d.window(None, -1)
+    with pytest.raises(vmjax.ArgumentError, match="no observation in the window"):
+        d.window(1.2, 1.8)
 
 
 # ------------------------------------------------------------------------------ mean field
@@ -169,19 +174,20 @@ def test_residual_jacobian_matches_differences_of_simulate():
     data = FitData.from_arrays(
         t_lab, perimeter=np.interp(t_lab / 30, exact.t, exact.wound_perimeter)
     )
-    prob = fit_module._problem(
-        data, ("p0", "lambda_w", "time_scale"), dict(fit_module._DEFAULTS, gamma=1.0),
-        *fit_module._bounds(None), None, True, "vertex",
-        fit_module._meanfield_sizes(tissue, None, None, None, None),
-    )  # fmt: skip
-    theta = np.array([1.0, 3.6, 0.6, 1.0, 1.0, 30.0, 0.0])
-    u = fit_module._free(theta, prob.names, np.asarray(prob.lo), np.asarray(prob.hi))
+    opts = FitOptions.create(fit=("p0", "lambda_w"), time_unit="s", fixed=dict(gamma=1.0),
+                             normalise=True)  # fmt: skip
+    setup = fit_module._setup(data, tissue, opts)
+    prob = setup.prob
+    assert prob.names == ("p0", "lambda_w", "time_scale")
+    theta = setup.values.copy()
+    theta[[1, 2, 5]] = (3.6, 0.6, 30.0)
+    u = setup.model.to_u(theta)
     rec = vmjax.inference.record(run)
-    r, jac, ok = fit_module._residuals_and_jacobian(jnp.asarray(u), (prob, rec))
-    assert bool(ok)
+    r, jac, why, _ = model_module.residuals_and_jacobian(jnp.asarray(u), (prob, rec))
+    assert int(why) == 0
 
     def residuals_by_simulate(u_vec):
-        th = np.asarray(fit_module._natural(jnp.asarray(u_vec), prob))
+        th = np.asarray(model_module.natural(jnp.asarray(u_vec), prob))
         p = vmjax.Params(th[0], th[1], th[2])
         ts = np.sort(t_lab) / th[5]
         sim = vmjax.simulate(tissue, p, 3.0, rtol=1e-10, atol=1e-12, save_ts=ts)
@@ -211,15 +217,15 @@ def test_no_retrace_when_the_t1_count_changes():
     start = vmjax.Params(1.0, 3.65, 0.5)
     n_start = int(vmjax.simulate(tissue, start, 5.0, rtol=1e-8, atol=1e-10).n_t1[-1])
     assert n_start != int(run.n_t1[-1])
-    before = eqx.debug.get_num_traces(fit_module._residuals)
+    before = eqx.debug.get_num_traces(model_module.residuals)
     res = vmjax.fit(data, tissue, fit=("p0", "lambda_w"), fixed=dict(gamma=1.0),
                     start=dict(p0=3.65, lambda_w=0.5))  # fmt: skip
     assert res.n_rerecords >= 1
-    traced = eqx.debug.get_num_traces(fit_module._residuals) - before
+    traced = eqx.debug.get_num_traces(model_module.residuals) - before
     assert traced == 1  # the model is compiled once; the solver calls it back
     vmjax.fit(data, tissue, fit=("p0", "lambda_w"), fixed=dict(gamma=1.0),
               start=dict(p0=3.45, lambda_w=0.85))  # fmt: skip
-    assert eqx.debug.get_num_traces(fit_module._residuals) - before == traced
+    assert eqx.debug.get_num_traces(model_module.residuals) - before == traced
 
 
 # ------------------------------------------------------------------------------ sensitivity
@@ -234,6 +240,31 @@ def test_sensitivity_matches_differences_of_simulate():
     j = s.summary()
     assert set(j["quantities"]) == {"closure_time", "final_area"}
     assert set(j["perimeter"]) == {"t", "value", "gradient"}
+    # The figure draws into the axes it is given (one per parameter, the closure, zero).
+    from matplotlib.figure import Figure
+
+    from vmjax.analysis import plot_sensitivity
+
+    fig = Figure()
+    ax = fig.add_subplot(1, 2, 2)
+    assert plot_sensitivity(s, ax=ax) is fig and len(fig.axes) == 1
+    assert len(ax.lines) == 3 + 2 and ax.get_xlabel().startswith("time")
+
+
+def test_sensitivity_samples_after_the_end():
+    """Sample times after the run's end (its closure) hold the closed wound; times after t_max
+    and float32 runs are refused before anything runs."""
+    tissue = vmjax.make_wound(vmjax.hexagonal_tissue(5, 5), 1)
+    params = vmjax.Params(1.0, 3.6, 0.6)
+    s = vmjax.sensitivity(tissue, params, 4.0, wrt=("p0",), ts=[0.5, 3.5, 4.0])
+    assert s.closure_time is not None and s.closure_time < 3.5
+    assert s.perimeter[1] == pytest.approx(s.perimeter[2]) and s.area[2] == pytest.approx(
+        s.final_area
+    )
+    with pytest.raises(vmjax.ArgumentError, match="after the run's end t_max = 4"):
+        vmjax.sensitivity(tissue, params, 4.0, ts=[1.0, 50.0])
+    with pytest.raises(vmjax.ArgumentError, match="dtype"):
+        vmjax.sensitivity(tissue, params, 4.0, dtype="float32")
 
 
 def test_sensitivity_cli_json(capsys, tmp_path):

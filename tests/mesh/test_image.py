@@ -119,7 +119,8 @@ def test_round_trip_from_voronoi(voronoi, margin):
         assert s == pytest.approx(ppu, rel=0.02)
     px = np.bincount(lab.ravel(), minlength=voronoi.n_cells + 1)[labels]
     assert np.allclose(t.cell_areas() * s**2, px, rtol=1e-4)
-    assert np.allclose(t.A0, 1.0)
+    # Each cell's own area is its preferred area by default (docs/images.md).
+    assert np.allclose(t.A0, t.cell_areas(), rtol=1e-12)
     # The outer ring is fixed, and the cut cells (if kept); nothing else.
     fixed = boundary_vertices(t.cells, (), t.n_vertices)
     for c, cut in zip(t.cells, ~whole):
@@ -256,14 +257,14 @@ def _cross():
 )
 def test_bad_images_raise_one_clear_error(reader, image, message):
     f = vmjax.from_label_image if reader == "labels" else vmjax.from_skeleton
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(vmjax.ImageError, match=message):
         f(image)
 
 
 def test_one_closed_cell_in_a_skeleton():
     img = np.zeros((40, 40), np.uint8)
     img[10, 10:30] = img[29, 10:30] = img[10:30, 10] = img[10:30, 29] = 1
-    with pytest.raises(ValueError, match="only one cell"):
+    with pytest.raises(vmjax.ImageError, match="only one cell"):
         vmjax.from_skeleton(img)
 
 
@@ -274,10 +275,21 @@ def test_bad_options():
         (dict(border="keep"), "border"),
         (dict(min_area=2), "min_area"),
         (dict(pixel_size=-1.0), "pixel_size"),
+        (dict(pixel_size=1e300), "pixel_size"),
         (dict(preferred_area="median"), "preferred_area"),
+        (dict(outer_tolerance=float("nan")), "outer_tolerance"),
+        (dict(match_areas="yes"), "match_areas"),
+        (dict(background=1.5), "background"),
+        (dict(wound=True), "wound"),
+        (dict(wound=0), "wound"),
+        (dict(wound="centre"), "wound"),
     ]:
-        with pytest.raises(ValueError, match=msg):
+        # Refused before any work (the image here has no cells at all).
+        with pytest.raises(vmjax.ArgumentError, match=msg) as e:
             vmjax.from_label_image(lab, **kw)
+        assert e.value.argument == msg
+    with pytest.raises(vmjax.ArgumentError, match="invert"):
+        vmjax.from_skeleton(lab, invert="no")
 
 
 # --------------------------------------------------------------------------- files
@@ -313,7 +325,7 @@ def test_unreadable_and_missing_files(tmp_path):
     with pytest.raises(ValueError, match="missing.tif: no such image file"):
         vmjax.from_skeleton(tmp_path / "missing.tif")
     (tmp_path / "bad.npy").write_bytes(b"garbage")
-    with pytest.raises(ValueError, match="bad.npy: not a readable"):
+    with pytest.raises(vmjax.ImageError, match="bad.npy: not a NumPy .npy file"):
         vmjax.read_image(tmp_path / "bad.npy")
 
 
@@ -371,10 +383,14 @@ def test_wound_choices(voronoi, voronoi_labels):
     X, Y = to_px(xy[None])[0]
     w = vmjax.from_label_image(lab, wound={"at": (X, Y), "n_cells": 1})
     assert w.metadata["wound_labels"] == [inner_label]
-    with pytest.raises(ValueError, match="outside the image"):
+    with pytest.raises(
+        vmjax.ArgumentError, match=r"wound\['at'\] = \(-5.0, 3.0\): is outside the image"
+    ):
         vmjax.from_label_image(lab, wound={"at": (-5, 3)})
-    with pytest.raises(ValueError, match="no cell has image label"):
+    with pytest.raises(vmjax.ArgumentError, match="wound = .*no cell has image label"):
         vmjax.from_label_image(lab, wound=[999])
+    with pytest.raises(vmjax.ArgumentError, match=r"wound = 30: must be an integer in \[1, 29\]"):
+        vmjax.from_label_image(lab, wound=30)
 
 
 def test_make_wound_options():
@@ -389,21 +405,31 @@ def test_make_wound_options():
     two = sorted(neighbours(t)[k] & set(inner.tolist()))[:1] + [k]
     assert vmjax.make_wound(t, cells=two).n_wound_cells == 2
     far = [j for j in inner if j not in neighbours(t)[k] and j != k][-1]
-    with pytest.raises(ValueError, match="not one connected cluster"):
-        vmjax.make_wound(t, cells=[k, int(far)])
-    with pytest.raises(ValueError, match="in no cell"):
-        vmjax.make_wound(t, at=(-10.0, -10.0))
-    with pytest.raises(ValueError, match="labels= needs"):
-        vmjax.make_wound(t, labels=[1])
-    with pytest.raises(ValueError, match="at most one"):
-        vmjax.make_wound(t, cells=[k], at=at)
-    with pytest.raises(ValueError, match="disagree|but 1 cells"):
-        vmjax.make_wound(t, 2, cells=[k])
+    for kw, argument, msg in [
+        (dict(cells=[k, int(far)]), "cells", "not one connected cluster"),
+        (dict(at=(-10.0, -10.0)), "at", "in no cell"),
+        (dict(at=(np.nan, 1.0)), "at", "finite point"),
+        (dict(labels=[1]), "labels", "needs a tissue imported from an image"),
+        (dict(cells=[k], at=at), "at", "only one of"),
+        (dict(n_cells=2, cells=[k]), "n_cells", "but 1 cells"),
+        (dict(n_cells=64), "n_cells", r"integer in \[1, 63\]"),
+        (dict(n_cells=float("nan")), "n_cells", "integer"),
+        (dict(cells=[k, k]), "cells", "twice"),
+        (dict(cells=[99]), "cells", "does not exist"),
+    ]:
+        with pytest.raises(vmjax.ArgumentError, match=msg) as e:
+            vmjax.make_wound(t, **kw)
+        assert e.value.argument == argument
+    # A cluster that would break the network's invariants: a malformed network.
+    with pytest.raises(vmjax.MalformedNetworkError, match="outer boundary"):
+        vmjax.make_wound(t, 40)
 
 
-def test_preferred_area_own(voronoi_labels):
-    t = vmjax.from_label_image(voronoi_labels[0], preferred_area="own")
+def test_preferred_area_own_by_default(voronoi_labels):
+    t = vmjax.from_label_image(voronoi_labels[0])
     assert np.allclose(t.A0, t.cell_areas())
+    assert np.array_equal(t.A0, vmjax.from_label_image(voronoi_labels[0], preferred_area="own").A0)
+    assert np.allclose(vmjax.from_label_image(voronoi_labels[0], preferred_area="mean").A0, 1.0)
 
 
 # --------------------------------------------------------------------------- drawing
@@ -413,10 +439,14 @@ def test_plot_over_the_image(voronoi_labels):
     ax = vmjax.plot_tissue(t, image=find_boundaries(lab), show_labels=True)
     assert len(ax.images) == 1
     assert ax.get_xlim() == pytest.approx((0, lab.shape[1] / t.metadata["pixels_per_unit"]))
-    with pytest.raises(ValueError, match="px but the tissue"):
+    with pytest.raises(vmjax.ImageError, match="px but the tissue"):
         vmjax.plot_tissue(t, image=lab[:-1])
-    with pytest.raises(ValueError, match="not imported from an image"):
+    with pytest.raises(vmjax.ArgumentError, match="not imported from an image"):
         vmjax.plot_tissue(vmjax.hexagonal_tissue(3, 3), image=lab)
+    with pytest.raises(vmjax.ArgumentError, match="show_labels"):
+        vmjax.plot_tissue(vmjax.hexagonal_tissue(3, 3), show_labels=True)
+    with pytest.raises(vmjax.ArgumentError, match="no image frame"):
+        pixels_to_tissue(vmjax.hexagonal_tissue(3, 3), (1.0, 2.0))
 
 
 # --------------------------------------------------------------------------- real data
@@ -434,7 +464,8 @@ def test_epitools_skeleton_imports_and_heals(tmp_path):
     from vmjax._plotting import save
 
     image = tifffile.imread(EPITOOLS)
-    t = vmjax.from_skeleton(EPITOOLS, preferred_area="own").validate()
+    t = vmjax.from_skeleton(EPITOOLS).validate()
+    assert np.allclose(t.A0, t.cell_areas())  # each cell's own area, by default
     meta = t.metadata
     # The image's regions, on their own: dark 4-connected regions, fragments below 15% of the
     # median dropped, every boundary pixel given to the nearest region (the exterior included).
@@ -465,8 +496,8 @@ def test_epitools_skeleton_imports_and_heals(tmp_path):
     dist = _neighbour_distribution(t)
     mean_sides = sum(k * v for k, v in dist.items()) / sum(dist.values())
     assert 5.7 < mean_sides < 6.3  # Euler: ~6 for a large planar network
-    # A one-cell wound at the image centre closes, with T1s.
-    wounded = vmjax.from_skeleton(EPITOOLS, preferred_area="own", wound=1)
+    # A one-cell wound at the image centre closes, with T1s (every import default).
+    wounded = vmjax.from_skeleton(EPITOOLS, wound=1)
     res = vmjax.simulate(wounded, vmjax.Params(gamma=1.0, p0=3.6, lambda_w=0.5), t_max=5)
     assert res.outcome == "closed", res.status
     assert len(res.t1_events) > 0
@@ -488,6 +519,23 @@ def test_wingdisc_apical_plane_imports():
     dist = _neighbour_distribution(t)
     print(f"\nwing disc apical plane: {t.n_cells} cells, inner-cell neighbours {dist}")
     assert max(dist, key=dist.get) == 6
+
+
+def test_pyvertexmodel_errors(tmp_path, monkeypatch):
+    from vmjax.mesh import _image_io
+
+    with pytest.raises(vmjax.MalformedNetworkError, match="no such file"):
+        vmjax.mesh.from_pyvertexmodel(tmp_path / "missing.mat")
+    (tmp_path / "notes.mat").write_text("not a MATLAB file")
+    with pytest.raises(vmjax.MalformedNetworkError, match="not a pyVertexModel geometry"):
+        vmjax.mesh.from_pyvertexmodel(tmp_path / "notes.mat")
+    for pixels in (10, 10**6, 800.5, True):
+        with pytest.raises(vmjax.ArgumentError, match="pixels"):
+            vmjax.mesh.from_pyvertexmodel(tmp_path / "notes.mat", pixels=pixels)
+    # The label image it would draw is checked against the memory before it is drawn.
+    monkeypatch.setattr(_image_io, "memory_available", lambda: 2**30)
+    with pytest.raises(vmjax.ImageError, match="a 20000 x 20000 px image would need"):
+        vmjax.mesh.from_pyvertexmodel(tmp_path / "notes.mat", pixels=20000)
 
 
 # --------------------------------------------------------------------------- accuracy figures

@@ -111,6 +111,9 @@ def _tri_square():
         (lambda d: d.update(fixed=[True]), "fixed"),
         (lambda d: d.update(A0=[1.0, -1.0]), "A0"),
         (lambda d: d.update(cells=[[0, 1.5, 2], [0, 2, 3]]), "integer"),
+        (lambda d: d.update(n_wound_cells=float("inf")), "n_wound_cells"),
+        (lambda d: d.update(n_wound_cells=True), "n_wound_cells"),
+        (lambda d: d.update(n_wound_cells=10**40), "n_wound_cells"),
     ],
 )
 def test_malformed_networks_rejected(mutate, message):
@@ -151,3 +154,12 @@ def test_load_tissue_errors(tmp_path):
     other.write_text(json.dumps({"format": "something-else"}))
     with pytest.raises(MalformedNetworkError, match="unknown format"):
         vmjax.load_tissue(other)
+    newer = tmp_path / "newer.json"
+    newer.write_text(json.dumps({"format": "vmjax-tissue", "version": 2, **_tri_square()}))
+    with pytest.raises(MalformedNetworkError, match="format version 2, but this vmjax reads"):
+        vmjax.load_tissue(newer)
+    # Errors that the tissue, not the file, is the caller's to fix: arguments.
+    with pytest.raises(vmjax.ArgumentError, match="min_edge"):
+        vmjax.voronoi_tissue(16, min_edge=-1.0)
+    with pytest.raises(vmjax.ArgumentError, match="min_edge"):
+        vmjax.voronoi_tissue(16, min_edge=0.9)

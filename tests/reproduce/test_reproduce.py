@@ -1,11 +1,13 @@
 """`vmjax reproduce`: the re-readings of a sweep, the report's reasoning, and a small run end to
 end (every file written, resume, the CLI's refusal to overwrite)."""
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
+import vmjax
 from vmjax.cli import main
 from vmjax.reproduce import PAPER, Study, reproduce
 from vmjax.reproduce._analysis import as_paper, n_invalid, reclassify
@@ -116,6 +118,8 @@ def test_reproduce_end_to_end(tmp_path):
     assert "| Eq. 14: hexagonal, 49 cells, N_W = 1 | 1.265 (3.338 − p0) |" in report
     assert (out / "data" / "thresholds_hex-nw1.csv").exists()
     assert res.report == out / "REPORT.md"
+    marker = json.loads((out / "reproduce.json").read_text())
+    assert marker["mode"] == "quick" and list(marker["studies"]) == ["hex-nw1"]
     # A second call resumes the finished sweep (reads it back) and gives the same lines.
     again = reproduce(out, studies=TINY, progress=False, resume=True)
     assert again.summary["studies"]["hex-nw1"]["t1_on"] == st["t1_on"]
@@ -124,7 +128,13 @@ def test_reproduce_end_to_end(tmp_path):
 
 
 def test_cli_refuses_to_overwrite(tmp_path, capsys):
+    """The sweeps of a reproduce run of the same mode are continued with --resume only."""
+    from vmjax.reproduce import STUDIES
+    from vmjax.reproduce._folder import check_out, write_marker
+
+    write_marker(tmp_path, check_out(tmp_path, "quick", False, STUDIES))
     (tmp_path / "sweeps" / "hex-nw1").mkdir(parents=True)
+    (tmp_path / "sweeps" / "hex-nw1" / "runs.csv").write_text("run\n")
     assert main(["reproduce", "--out", str(tmp_path)]) == 2
     assert "--resume" in capsys.readouterr().err
 
@@ -132,5 +142,64 @@ def test_cli_refuses_to_overwrite(tmp_path, capsys):
 def test_unknown_study_is_refused(tmp_path):
     bad = (Study("mine", "x", "hex", 1, 1.0, p0={"quick": (3.0, 3.2, 0.1)},
                  lambda_w={"quick": (0.0, 1.0, 0.5)}),)  # fmt: skip
-    with pytest.raises(ValueError, match="no printed law"):
-        reproduce(tmp_path, studies=bad, progress=False)
+    with pytest.raises(vmjax.ArgumentError, match="no printed law"):
+        reproduce(tmp_path / "r", studies=bad, progress=False)
+    assert not (tmp_path / "r").exists()  # refused before anything is written
+
+
+def test_the_output_folder_must_be_new_empty_or_its_own(tmp_path):
+    """An empty or new folder, or one of a reproduce run of the same mode and studies, is
+    fine; anything else is refused before anything is written, naming what it holds."""
+    from vmjax.reproduce._folder import check_out, write_marker
+
+    check_out(tmp_path / "new", "quick", False, TINY)
+    (tmp_path / "empty").mkdir()
+    rec = check_out(tmp_path / "empty", "quick", False, TINY)
+    assert rec["mode"] == "quick" and set(rec["studies"]) == {"hex-nw1"}
+    write_marker(tmp_path / "empty", rec)
+    check_out(tmp_path / "empty", "quick", False, TINY)  # its own, no sweeps yet
+    check_out(tmp_path / "empty", "quick", True, TINY)  # ... and it may be continued
+    both = (
+        dataclasses.replace(
+            TINY[0],
+            p0={"quick": (3.2, 3.8, 0.2), "full": (3.2, 3.8, 0.1)},
+            lambda_w={"quick": (0.0, 1.5, 0.5), "full": (0.0, 1.5, 0.25)},
+        ),
+    )
+    write_marker(tmp_path / "empty", check_out(tmp_path / "empty", "quick", False, both))
+    with pytest.raises(vmjax.ArgumentError, match="mode 'quick'"):
+        check_out(tmp_path / "empty", "full", False, both)
+    write_marker(tmp_path / "empty", rec)
+    other = (Study("hex-nw1", "x", "hex", 1, 1.429, p0={"quick": (3.0, 3.4, 0.2)},
+                   lambda_w={"quick": (0.0, 1.0, 0.5)}, size=7),)  # fmt: skip
+    with pytest.raises(vmjax.ArgumentError, match="other studies"):
+        check_out(tmp_path / "empty", "quick", True, other)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    for resume in (False, True):
+        with pytest.raises(vmjax.ArgumentError, match="notes.txt") as e:
+            reproduce(mine, studies=TINY, progress=False, resume=resume)
+        assert e.value.argument == ("resume" if resume else "out")
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    with pytest.raises(vmjax.ArgumentError, match="no reproduce run there to continue"):
+        reproduce(tmp_path / "new", studies=TINY, progress=False, resume=True)
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_folder_written_before_the_marker_is_recognised(tmp_path):
+    """A reproduce folder without reproduce.json (older vmjax) is known by its summary.json or
+    its sweeps' provenance: the same mode is its own, another is refused."""
+    from vmjax.reproduce._folder import check_out
+
+    (tmp_path / "summary.json").write_text(json.dumps(dict(mode="quick", studies={})))
+    check_out(tmp_path, "quick", True, TINY)
+    with pytest.raises(vmjax.ArgumentError, match="mode 'quick'"):
+        check_out(tmp_path, "full", True, TINY)
+    (tmp_path / "summary.json").unlink()
+    meta = tmp_path / "sweeps" / "hex-nw1" / "sweep.json"
+    meta.parent.mkdir(parents=True)
+    meta.write_text(json.dumps(dict(config=dict(provenance=dict(study="hex-nw1", mode="quick")))))
+    check_out(tmp_path, "quick", True, TINY)
+    with pytest.raises(vmjax.ArgumentError, match="mode 'quick'"):
+        check_out(tmp_path, "full", True, TINY)

@@ -48,7 +48,6 @@ def test_batched_forces_equal_physics_forces(hex_tissue, shared):
     else:
         topo = {k: jnp.asarray(np.stack([m[0][k] for m in members])) for k in TOPOLOGY_FIELDS}
     cfg = FixedStepConfig(
-        dt=0.01,
         steps=1,
         measure="area",
         use_t1=True,

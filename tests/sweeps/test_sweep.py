@@ -183,7 +183,9 @@ def test_table_columns_and_values(hex_tissue, tmp_path):
     # Files: runs.csv with an empty closure_time for open runs, traces.npz, sweep.json.
     with open(tmp_path / "s" / "runs.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 6 and tuple(rows[0]) == COLUMNS
+    # The contract's columns, then the step each fixed-step run used (the accuracy watch).
+    assert len(rows) == 6 and tuple(rows[0]) == COLUMNS + ("dt",)
+    assert all(float(r["dt"]) == 0.01 for r in rows)
     assert all((r["closure_time"] == "") == (r["outcome"] != "closed") for r in rows)
     z = np.load(tmp_path / "s" / "traces.npz")
     assert z["area"].shape == (6, len(res.t)) and np.allclose(z["t"], res.t)
@@ -447,4 +449,25 @@ def test_jax_distributed_two_local_processes(hex_tissue, tmp_path):
     assert list(merged.table["outcome"]) == list(ref.table["outcome"])
     np.testing.assert_allclose(
         merged.table["closure_time"], ref.table["closure_time"], rtol=1e-9, equal_nan=True
+    )
+
+
+@pytest.mark.slow
+def test_float32_outcomes_on_the_fig4a_grid():
+    """float32 (as on a GPU) gives float64's outcome in every run of the paper's Fig. 4a grid
+    (496 runs) and its closure times to 1e-3."""
+    from vmjax.cli._sweep import parse_values
+
+    tissue = vmjax.make_wound(vmjax.hexagonal_tissue(15, 15), 1)
+    grid = dict(
+        gamma=[1.429],
+        p0=parse_values("p0", "2.90:3.80:0.03"),
+        lambda_w=parse_values("lambda_w", "0:1.5:0.1"),
+    )
+    a = vmjax.sweep(tissue, grid, 10.0, dtype="float32")
+    b = vmjax.sweep(tissue, grid, 10.0)
+    assert list(a.table["outcome"]) == list(b.table["outcome"])
+    assert set(a.table["status"]) == {"ok"}
+    np.testing.assert_allclose(
+        a.table["closure_time"], b.table["closure_time"], rtol=1e-3, equal_nan=True
     )

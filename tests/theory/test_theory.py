@@ -1,6 +1,9 @@
 """Tests of vmjax.theory: the mean-field theory of `docs/model.md` sections 5 and 6."""
 
+import inspect
 import math
+import subprocess
+import sys
 
 import equinox as eqx
 import jax
@@ -11,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vmjax.theory as T
+from vmjax._domains import ArgumentError
 from vmjax.theory._thresholds import inflection_area_v, lambda_bif_printed_eq11_v
 
 RHO6 = T.RHO_HEXAGON
@@ -513,7 +517,9 @@ BAD = [
 
 
 def _pattern(message):
-    return message.replace("n_wound must be smaller", "`n_wound` \\(N_W\\) must be smaller")
+    return message.replace(
+        "n_wound must be smaller", "n_wound = .*: must be smaller than `n_cells`"
+    )
 
 
 @pytest.mark.parametrize("message, bad", BAD)
@@ -528,7 +534,7 @@ def test_bad_model_parameters(message, bad):
         lambda: T.closure_time_closed_form(3.6, 1.0, **kw),
         lambda: T.p0_bif(**kw),
     ):
-        with pytest.raises(ValueError, match=_pattern(message)):
+        with pytest.raises(ArgumentError, match=_pattern(message)):
             fn()
 
 
@@ -546,7 +552,7 @@ def test_bad_model_parameters(message, bad):
     ],
 )
 def test_bad_values_eagerly(message, fn):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ArgumentError, match=message):
         fn()
 
 
@@ -572,64 +578,91 @@ def test_bad_values_under_jit_and_vmap():
 
 
 # ----------------------------------------------------------------------------------------------
-# Figures.
+# The model keywords: defined once (vmjax/theory/_model.py), the same in every signature.
 # ----------------------------------------------------------------------------------------------
 
-
-def test_figures():
-    fig = T.energy_figure()
-    assert len(fig.axes) == 2
-    fig = T.regime_diagram_figure((1, 10), resolution=121)  # the grid of the test above
-    assert len(fig.axes) == 2
-    assert [len(ax.child_axes) for ax in fig.axes] == [1, 0]  # a zoom on the N_W = 1 sliver
-    # Rendering to a file is tested through the CLI (tests/test_cli_theory.py).
-    with pytest.raises(ValueError, match="p0_range"):
-        T.plot_regime_diagram(p0_range=(4.0, 3.0))
-    with pytest.raises(ValueError, match="resolution"):
-        T.regime_diagram_data(resolution=1)
-
-
-def test_energy_plot_shows_positive_perimeters_with_units():
-    """The energy landscape runs over p_W >= 0 (also when asked for (-2, 2), as the CLI does),
-    its axes say their units, and `negative=True` draws the formal continuation, shaded."""
-    for fig in (T.energy_figure(resolution=101), T.energy_figure(x_range=(-2, 2), resolution=101)):
-        for ax in fig.axes[:2]:
-            assert ax.get_xlim() == pytest.approx((0.0, 2.0))
-            for line in ax.get_lines():
-                x = np.asarray(line.get_xdata(), dtype=float)
-                assert x.size == 0 or np.all(x >= 0.0)
-    ax = T.plot_energy(resolution=101)
-    assert ax.get_xlabel() == r"wound perimeter $p_W\ /\ p_W(0)$"
-    assert "units of $K A_0^2$" in ax.get_ylabel()
-    (top,) = ax.child_axes  # the same axis in units of sqrt(A0)
-    assert "sqrt{A_0}" in top.get_xlabel()
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "minimum" in labels and any(lab.startswith("initial wound") for lab in labels)
-    ax = T.plot_energy(x_range=(-2.0, 2.0), negative=True, resolution=101)
-    assert ax.get_xlim() == pytest.approx((-2.0, 2.0))
-    assert any("formal continuation" in t.get_text() for t in ax.get_legend().get_texts())
-    with pytest.raises(ValueError, match="below p_W = 0"):
-        T.plot_energy(x_range=(-2.0, -1.0))
+MODEL_FUNCTIONS = [
+    T.free_energy,
+    T.free_energy_derivative,
+    T.free_energy_second_derivative,
+    T.initial_wound_perimeter,
+    T.p0_bif,
+    T.p0_bif_first_order,
+    T.p0_star,
+    T.lambda_clo,
+    T.lambda_bif,
+    T.lambda_bif_leading_order,
+    T.regime,
+    T.closure_time,
+    T.closure_time_closed_form,
+    T.wound_perimeter_curve,
+    T.regime_diagram_data,
+]
 
 
-def test_regime_diagram_explains_regimes_and_markers():
-    """The legend says what each regime means and what the dot, cross and star are."""
-    fig = T.regime_diagram_figure((1, 10), resolution=41)
-    (legend,) = fig.legends
-    labels = [t.get_text() for t in legend.get_texts()]
-    for name, words in zip(
-        T.REGIME_NAMES, ("wound opens", "partial closure", "closes", "closes"), strict=True
-    ):
-        (caption,) = [lab for lab in labels if lab.startswith(f"{name}: ")]
-        assert words in caption
-    assert any(lab.startswith(r"$p_0^*$") for lab in labels)  # the star
-    assert any("first order (Eq. 9)" in lab for lab in labels)  # the cross
-    assert any("double well ends" in lab for lab in labels)  # the dot
-    markers = {h.get_marker() for h in legend.legend_handles if hasattr(h, "get_marker")}
-    assert {"o", "x", "*"} <= markers
-    ax = T.plot_regime_diagram(resolution=41, inset=False)
-    texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert sum(t.startswith(("I: ", "II: ", "IIIa: ", "IIIb: ")) for t in texts) == 4
+@pytest.mark.parametrize("fn", MODEL_FUNCTIONS, ids=lambda f: f.__name__)
+def test_model_keywords_in_every_signature(fn):
+    params = inspect.signature(fn).parameters
+    for name, default in [("gamma", 1.429), ("n_cells", 225), ("n_wound", 1)]:
+        assert params[name].kind is inspect.Parameter.KEYWORD_ONLY
+        assert params[name].default == default
+    assert params["rho"].default is None and params["rho_w"].default is None
+    assert "model" not in params
+    doc = fn.__doc__
+    assert "MODEL_ARGS" not in doc and "MODEL_RAISES" not in doc
+    as_for = "As for [`vmjax.theory.free_energy`][]" in doc  # the energy's derivatives
+    assert as_for or ("- `n_wound`: $N_W$" in doc and "`vmjax.ArgumentError`" in doc)
+
+
+def test_model_keywords_behave_as_keywords():
+    # Defaults, keywords and unknown keywords as before; rho_w defaults to rho.
+    assert T.lambda_clo(3.6) == T.lambda_clo(3.6, gamma=1.429, n_cells=225, n_wound=1)
+    assert np.isclose(T.lambda_clo(3.6, rho=0.07), T.lambda_clo(3.6, rho=0.07, rho_w=0.07))
+    assert not np.isclose(T.lambda_clo(3.6, rho=0.07), T.lambda_clo(3.6, rho=0.07, rho_w=0.06))
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        T.lambda_clo(3.6, n_wounds=2)
+    with pytest.raises(TypeError):
+        T.p0_bif(1.429)  # keyword-only, as before
+
+
+def test_errors_are_argument_errors_naming_the_argument():
+    with pytest.raises(ArgumentError) as info:
+        T.lambda_clo(3.6, n_wound=300)
+    assert info.value.argument == "n_wound" and info.value.value == 300
+    with pytest.raises(ArgumentError) as info:
+        T.regime(3.6, lambda t: t)  # a profile without a settled time
+    assert info.value.argument == "t_settled"
+    with pytest.raises(ArgumentError, match="profile") as info:
+        T.free_energy(1.0, 3.6, lambda t: t)  # the energy takes a number
+    assert info.value.argument == "lambda_w"
+    with pytest.raises(ArgumentError) as info:
+        T.tissue_rho(np.zeros((3, 2)), [[0, 1]])
+    assert info.value.argument == "cells"
+
+
+def test_import_theory_is_free_of_matplotlib():
+    code = "import sys, vmjax.theory; assert 'matplotlib' not in sys.modules"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("plot_energy", "plot_meanfield_energy"),
+        ("energy_figure", "meanfield_energy_figure"),
+        ("plot_regime_diagram", "plot_meanfield_regimes"),
+        ("regime_diagram_figure", "meanfield_regimes_figure"),
+        ("REGIME_COLORS", "REGIME_COLORS"),
+    ],
+)
+def test_moved_figures_keep_their_old_names(old, new):
+    import vmjax.analysis as va
+
+    with pytest.warns(DeprecationWarning, match=f"vmjax.analysis.{new}"):
+        assert getattr(T, old) is getattr(va, new)
+    with pytest.raises(AttributeError):
+        T.no_such_name  # noqa: B018
 
 
 def test_energy_double_well_at_zero_tension():

@@ -5,6 +5,7 @@ from typing import Any
 
 import numpy as np
 
+from .._domains import ArgumentError
 from ._thresholds import family, group_keys
 
 __all__ = [
@@ -44,7 +45,8 @@ SYMBOL = {
 
 
 def panel(tab: Mapping[str, np.ndarray], group_by: Sequence[str]) -> dict[str, Any]:
-    """The single group (and network family) of a table's rows, or a ValueError naming them."""
+    """The single group (and network family) of a table's rows, or an `ArgumentError` (`table`)
+    naming them."""
     present = [g for g in group_by if g in tab]
     keys = group_keys(tab, present)
     fams = [family(str(t)) for t in tab["tissue"]] if "tissue" in tab else ["" for _ in keys]
@@ -53,9 +55,11 @@ def panel(tab: Mapping[str, np.ndarray], group_by: Sequence[str]) -> dict[str, A
         names = [*present, "family"]
         shown = [dict(zip(names, p, strict=True)) for p in panels[:6]]
         hint = ", ".join(f"{n}=..." for n in present[:2]) or "tissue=..."
-        raise ValueError(
-            f"the table holds {len(panels)} groups ({shown}{' ...' if len(panels) > 6 else ''}); "
-            f"one figure shows one: select it with `vmjax.analysis.select(table, {hint})`"
+        raise ArgumentError(
+            "table",
+            ArgumentError.NO_VALUE,
+            f"holds {len(panels)} groups ({shown}{' ...' if len(panels) > 6 else ''}); "
+            f"one figure shows one: select it with `vmjax.analysis.select(table, {hint})`",
         )
     info = dict(zip(present, panels[0][:-1], strict=True))
     info["family"] = panels[0][-1]

@@ -5,6 +5,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._domains import DOMAINS
 from .._plotting import colormap, new_axes, rc
 from .._plotting import norm as value_norm
 from ._common import (
@@ -422,7 +423,7 @@ def _draw_mean_field_times(ax, info, p0, grid, cmap, norm, by, theory_kwargs, ph
 
     params = theory_params(info, theory_kwargs)
     kw = {
-        "gamma": params.get("gamma", 1.429),
+        "gamma": params.get("gamma", DOMAINS["gamma"].default),
         "n_wound": params.get("n_wound", 1.0),
         **{k: params[k] for k in ("n_cells", "rho", "rho_w") if k in params},
     }

@@ -14,26 +14,38 @@ from typing import Any
 import equinox as eqx
 import numpy as np
 
+from .._domains import ArgumentError, DataError, InputError
+
+_NO_VALUE = ArgumentError.NO_VALUE
+
+# A fitted slope whose change across the points' p0 range is below this fraction of the
+# thresholds' size is round-off of a flat line (equal thresholds give ~1e-16, not exactly 0).
+_FLAT_RTOL = 1e-12
+
 
 def _vector(name: str, x: Any) -> np.ndarray:
     if x is None or isinstance(x, (str, bytes)):
-        raise ValueError(f"`{name}` must be an array of numbers, got {x!r}")
+        raise ArgumentError(name, _NO_VALUE, f"must be an array of numbers, got {x!r}")
     try:
         arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"`{name}` must be an array of numbers, got {x!r}") from e
+    except (TypeError, ValueError):
+        raise ArgumentError(name, _NO_VALUE, f"must be an array of numbers, got {x!r}") from None
     if arr.ndim != 1:
-        raise ValueError(f"`{name}` must be 1-D, got shape {arr.shape}")
+        raise ArgumentError(name, _NO_VALUE, f"must be 1-D, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = np.flatnonzero(~np.isfinite(arr))[:10].tolist()
-        raise ValueError(f"`{name}` holds NaN or inf (at indices {bad}); drop those points first")
+        raise ArgumentError(
+            name, _NO_VALUE, f"holds NaN or inf (at indices {bad}); drop those points first"
+        )
     return arr
 
 
 def _same_length(**arrays: np.ndarray) -> int:
     lengths = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(lengths.values())) != 1:
-        raise ValueError(f"the arrays must have equal lengths, got {lengths}")
+        raise ArgumentError(
+            ", ".join(lengths), _NO_VALUE, f"the arrays must have equal lengths, got {lengths}"
+        )
     return next(iter(lengths.values()))
 
 
@@ -58,7 +70,8 @@ class ThresholdFit(eqx.Module):
 
     **Fields:**
 
-    - `A`, `B`: the slope magnitude and the $p_0$ at which the line crosses zero.
+    - `A`, `B`: the slope magnitude and the $p_0$ at which the line crosses zero (NaN for a
+        flat line, `A = 0`: see `fit_threshold_line`'s `allow_flat`).
     - `A_stderr`, `B_stderr`: their standard errors (delta method for `B`).
     - `cov`: the 2x2 covariance of $(A, B)$.
     - `intercept`, `slope`, `cov_linear`: the exact linear fit $\lambda = a + b p_0$, with
@@ -119,6 +132,7 @@ def fit_threshold_line(
     sigma: Any = None,
     *,
     absolute_sigma: bool = True,
+    allow_flat: bool = False,
 ) -> ThresholdFit:
     r"""Fit the closure threshold line $\lambda_\mathrm{clo} = A (B - p_0)$ (the paper's Fig. 6a).
 
@@ -135,6 +149,13 @@ def fit_threshold_line(
     conservative side. Two points with `sigma` are enough: the line passes through both,
     `dof` is 0, `chi2_per_dof` is NaN and the errors come from `sigma` alone.
 
+    **A flat line.** When the thresholds are the same at every $p_0$ (e.g. every bracket is the
+    same pair of grid values of $\lambda_W$), the slope is zero up to round-off: the threshold
+    does not depend on $p_0$ over the points, $A = 0$ and $B = -a/b$, where the line crosses
+    zero, is undefined (a round-off slope would put it at $\pm 10^{15}$). That is refused unless
+    `allow_flat=True`, which returns the flat line: `A = 0`, `B` and `B_stderr` NaN, the line and
+    its band at the weighted mean threshold.
+
     **Arguments:**
 
     - `p0`: the $p_0$ of the points, shape `(n,)`.
@@ -142,6 +163,7 @@ def fit_threshold_line(
     - `sigma`: their standard errors, shape `(n,)`, positive; `None` for an unweighted fit
         whose covariance is scaled by the residual variance.
     - `absolute_sigma`: with `sigma`, take it as absolute (default) rather than relative errors.
+    - `allow_flat`: return a flat line (`B` NaN) instead of raising.
 
     **Returns:**
 
@@ -149,11 +171,11 @@ def fit_threshold_line(
 
     **Raises:**
 
-    - `ValueError`: for arrays that are not 1-D, of unequal length, with NaN or inf, fewer than
-        2 points (3 without `sigma` or with `absolute_sigma=False`, which need one degree of
-        freedom for the scatter), a
-        non-positive `sigma`, all points at one $p_0$, or a fitted slope of exactly zero (then $B$
-        is undefined).
+    - `vmjax.ArgumentError`: for arrays that are not 1-D, of unequal length, with NaN or inf,
+        or a non-positive `sigma`.
+    - `vmjax.DataError`: for fewer than 2 points (3 without `sigma` or with
+        `absolute_sigma=False`, which need one degree of freedom for the scatter), all points
+        at one $p_0$, or (without `allow_flat`) thresholds that do not depend on $p_0$.
     """
     p0 = _vector("p0", p0)
     lam = _vector("lambda_clo", lambda_clo)
@@ -161,7 +183,7 @@ def fit_threshold_line(
     if sigma is None:
         w = np.ones(n)
         if n < 3:
-            raise ValueError(
+            raise DataError(
                 f"an unweighted threshold fit needs at least 3 points (got {n}): with 2 the line "
                 "passes through both and there is no scatter to estimate errors from; pass "
                 "`sigma`"
@@ -171,18 +193,18 @@ def fit_threshold_line(
         sig = _vector("sigma", sigma)
         _same_length(p0=p0, sigma=sig)
         if np.any(sig <= 0):
-            raise ValueError("`sigma` must be positive everywhere")
+            raise ArgumentError("sigma", _NO_VALUE, "must be positive everywhere")
         w = sig**-2
         absolute = bool(absolute_sigma)
         if not absolute and n < 3:
-            raise ValueError(
+            raise DataError(
                 f"relative errors (`absolute_sigma=False`) need at least 3 points (got {n}): "
                 "the covariance is scaled by chi^2/dof, undefined with no degree of freedom"
             )
     if n < 2:
-        raise ValueError(f"a threshold line needs at least 2 points, got {n}")
+        raise DataError(f"a threshold line needs at least 2 points, got {n}")
     if np.ptp(p0) == 0:
-        raise ValueError(f"all points share one p0 ({p0[0]!r}); a line needs at least two p0")
+        raise DataError(f"all points share one p0 ({p0[0]!r}); a line needs at least two p0")
 
     p_bar = float(np.sum(w * p0) / np.sum(w))
     x = p0 - p_bar
@@ -190,6 +212,16 @@ def fit_threshold_line(
     s_w, s_xx = float(np.sum(w)), float(np.sum(w * x * x))
     alpha = float(np.sum(w * lam) / s_w)
     slope = float(np.sum(w * x * lam) / s_xx)
+    flat = abs(slope) * float(np.ptp(p0)) <= _FLAT_RTOL * float(np.max(np.abs(lam)))
+    if flat:
+        if not allow_flat:
+            raise DataError(
+                f"the closure threshold does not depend on p0 over the points (lambda_clo = "
+                f"{alpha:.4g} at each of the {n} points, p0 {p0.min():g} to {p0.max():g}): the "
+                "line lambda_clo = A (B - p0) is flat (A = 0) and its B, where it crosses zero, "
+                "is undefined; a finer lambda_W grid or a wider p0 range resolves a slope"
+            )
+        slope = 0.0
     resid = lam - alpha - slope * x
     chi2 = float(np.sum(w * resid**2))
     dof = n - 2
@@ -199,15 +231,15 @@ def fit_threshold_line(
     # (a, b) = T (alpha, b) with a = alpha - b p_bar.
     t = np.array([[1.0, -p_bar], [0.0, 1.0]])
     cov_ab = t @ cov_centred @ t.T
-    intercept = alpha - slope * p_bar
-    if slope == 0.0:
-        raise ValueError("the fitted slope is exactly zero: B = -a/b is undefined")
-    a, b = intercept, slope
-    jac = np.array([[0.0, -1.0], [-1.0 / b, a / b**2]])
-    cov = jac @ cov_ab @ jac.T
+    a, b = alpha - slope * p_bar, slope
+    if flat:  # B undefined: its row and column of the covariance are NaN
+        cov = np.array([[cov_ab[1, 1], np.nan], [np.nan, np.nan]])
+    else:
+        jac = np.array([[0.0, -1.0], [-1.0 / b, a / b**2]])
+        cov = jac @ cov_ab @ jac.T
     return ThresholdFit(
-        A=-b,
-        B=-a / b,
+        A=-b + 0.0,  # + 0.0: a flat line's A is 0, not -0
+        B=float("nan") if flat else -a / b,
         A_stderr=float(np.sqrt(cov[0, 0])),
         B_stderr=float(np.sqrt(cov[1, 1])),
         cov=cov,
@@ -266,7 +298,7 @@ class ClosureTimeFit(eqx.Module):
 
     def _scalar_threshold(self) -> float:
         if not np.isfinite(self.lambda_clo):
-            raise ValueError(
+            raise InputError(
                 "this fit pooled points with their own fixed thresholds (`lambda_clo` was an "
                 "array), so it has no single threshold: use `at_excess` / `band_excess` with "
                 "delta = lambda_W - lambda_clo"
@@ -375,17 +407,20 @@ def fit_closure_times(
 
     **Raises:**
 
-    - `ValueError`: for arrays that are not 1-D, of unequal length, with NaN or inf (select the
-        closed runs first), non-positive closure times, any $\lambda_W \leq \lambda_\mathrm{clo}$
-        for a fixed threshold, fewer than 3 points (4 with a free threshold), or fewer than 2
-        (3) distinct $\lambda_W$.
+    - `vmjax.ArgumentError`: for arrays that are not 1-D, of unequal length, with NaN or inf
+        (select the closed runs first), or non-positive closure times.
+    - `vmjax.DataError`: for any $\lambda_W \leq \lambda_\mathrm{clo}$ with a fixed
+        threshold, fewer than 3 points (4 with a free threshold), or fewer than 2 (3) distinct
+        $\lambda_W$.
     - `RuntimeError`: with `throw=True`, if the nonlinear solve did not converge.
     """
     lam = _vector("lambda_w", lambda_w)
     t = _vector("closure_time", closure_time)
     n = _same_length(lambda_w=lam, closure_time=t)
     if np.any(t <= 0):
-        raise ValueError("`closure_time` must be positive everywhere (times in units of tau_mu)")
+        raise ArgumentError(
+            "closure_time", _NO_VALUE, "must be positive everywhere (times in units of tau_mu)"
+        )
     log_t = np.log(t)
 
     if lambda_clo is not None:
@@ -396,18 +431,18 @@ def fit_closure_times(
             lc_points = _vector("lambda_clo", lc)
             _same_length(lambda_w=lam, lambda_clo=lc_points)
         if not np.all(np.isfinite(lc_points)):
-            raise ValueError("`lambda_clo` must be finite")
+            raise ArgumentError("lambda_clo", _NO_VALUE, "must be finite")
         delta = lam - lc_points
         if np.any(delta <= 0):
             bad = np.flatnonzero(delta <= 0)[:10].tolist()
-            raise ValueError(
+            raise DataError(
                 f"every lambda_W must exceed lambda_clo for t = C (lambda_W - lambda_clo)^-D; "
                 f"points {bad} do not (drop them, or fit lambda_clo with `lambda_clo=None`)"
             )
         if n < 3:
-            raise ValueError(f"a closure-time fit with fixed lambda_clo needs >= 3 points, got {n}")
+            raise DataError(f"a closure-time fit with fixed lambda_clo needs >= 3 points, got {n}")
         if np.unique(np.round(delta, 12)).size < 2:
-            raise ValueError("the points must have at least 2 distinct lambda_W - lambda_clo")
+            raise DataError("the points must have at least 2 distinct lambda_W - lambda_clo")
         log_c, d, cov2, rss = _linear_log_fit(delta, log_t)
         dof = n - 2
         s2 = rss / dof
@@ -430,9 +465,9 @@ def fit_closure_times(
         )
 
     if n < 4:
-        raise ValueError(f"a closure-time fit with free lambda_clo needs >= 4 points, got {n}")
+        raise DataError(f"a closure-time fit with free lambda_clo needs >= 4 points, got {n}")
     if np.unique(np.round(lam, 12)).size < 3:
-        raise ValueError("a free lambda_clo needs at least 3 distinct lambda_W")
+        raise DataError("a free lambda_clo needs at least 3 distinct lambda_W")
     return _fit_free(lam, log_t, rtol=rtol, atol=atol, max_steps=max_steps, throw=throw)
 
 

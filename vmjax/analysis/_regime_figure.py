@@ -1,5 +1,6 @@
 """Fig. 4: the simulated regime diagram in the (p0, lambda_W) plane."""
 
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -34,10 +35,10 @@ from ._thresholds import (
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["plot_regime_diagram", "regime_points"]
+__all__ = ["plot_sweep_diagram", "plot_regime_diagram", "regime_points"]
 
 
-def plot_regime_diagram(
+def plot_sweep_diagram(
     table: Any,
     ax: "Axes | None" = None,
     fit: bool | ThresholdFit = True,
@@ -50,6 +51,8 @@ def plot_regime_diagram(
     network: str | None = None,
 ) -> "Axes":
     r"""Draw the simulated regime diagram in the $(p_0, \lambda_W)$ plane (the paper's Fig. 4).
+
+    (The mean field's diagram, Fig. 3, is [`vmjax.analysis.plot_meanfield_regimes`][].)
 
     One marker per grid point. With one network per point (the hexagonal tissue) it shows the
     run's outcome: closed (filled blue circle), partial (orange triangle), open (hollow red
@@ -166,6 +169,17 @@ def plot_regime_diagram(
                 columnspacing=1.2,
             )
     return ax
+
+
+def plot_regime_diagram(*args: Any, **kwargs: Any) -> "Axes":
+    """Deprecated: the old name of [`vmjax.analysis.plot_sweep_diagram`][] (it took the name of
+    the mean field's diagram, now `plot_meanfield_regimes`)."""
+    warnings.warn(
+        "vmjax.analysis.plot_regime_diagram is deprecated: use vmjax.analysis.plot_sweep_diagram",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return plot_sweep_diagram(*args, **kwargs)
 
 
 def regime_points(table: Any) -> dict[str, np.ndarray]:

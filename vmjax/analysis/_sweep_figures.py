@@ -8,10 +8,11 @@ from typing import TYPE_CHECKING, Any
 import equinox as eqx
 import numpy as np
 
+from .._domains import DOMAINS, ArgumentError
 from ._common import FAMILY_NAMES
 from ._fit_figures import plot_closure_times, plot_threshold_fit
 from ._fits import ThresholdFit, fit_closure_times, fit_threshold_line
-from ._regime_figure import plot_regime_diagram
+from ._regime_figure import plot_sweep_diagram
 from ._thresholds import (
     DECIMALS,
     GROUP_BY,
@@ -44,7 +45,9 @@ class SweepFigures(eqx.Module):
 
     - `paths`: figure name (e.g. "regime_diagram", with a group suffix when the table holds
         several groups) to the PNG written.
-    - `skipped`: figure name to a one-line reason it was not drawn.
+    - `skipped`: figure name to a one-line reason it was not drawn; `threshold_line` (with the
+        group's suffix) when the thresholds do not depend on $p_0$, so that the line
+        $A (B - p_0)$ has no $B$ (the figures then show the flat line, or none).
     """
 
     paths: dict[str, Path]
@@ -71,7 +74,9 @@ def _run_thresholds(
         rows = (th["tissue"] == name) & (th["kind"] == "bracketed")
         if np.unique(np.round(th["p0"][rows], DECIMALS)).size < 2:
             continue
-        own = fit_threshold_line(th["p0"][rows], th["lambda_clo"][rows], th["sigma"][rows])
+        own = fit_threshold_line(
+            th["p0"][rows], th["lambda_clo"][rows], th["sigma"][rows], allow_flat=True
+        )
         at = tissue == name
         out[at] = own(p0[at])
     return out
@@ -137,7 +142,7 @@ def sweep_figures(
 ) -> SweepFigures:
     r"""Write the four sweep figures of the paper (Figs. 4, 5, 6a, 6b) as PNG files.
 
-    `regime_diagram.png` ([`vmjax.analysis.plot_regime_diagram`][]), `perimeter_traces.png`
+    `regime_diagram.png` ([`vmjax.analysis.plot_sweep_diagram`][]), `perimeter_traces.png`
     (`plot_perimeter_traces`), `threshold_fit.png` (`plot_threshold_fit`) and
     `closure_times.png` (`plot_closure_times`). The closure times are pooled over $p_0$, each
     run at $\delta = \lambda_W - \lambda_\mathrm{clo}(p_0)$ on the fitted threshold line (with
@@ -157,7 +162,11 @@ def sweep_figures(
     `_gamma1.429_wound_cells10_t1True_hex`. A figure the data cannot support (no traces, fewer
     than two $p_0$ with a bracketed threshold, fewer than three closed runs above the threshold,
     or any error while drawing it) is skipped, with a one-line reason in the result: this
-    function does not raise for the data's sake.
+    function does not raise for the data's sake. Thresholds that are the same at every $p_0$
+    (the slope is zero: e.g. every bracket the same pair of $\lambda_W$) give a flat line,
+    whose $B$ is undefined: the regime diagram is drawn without a line, the threshold figure
+    with the flat one, the closure times against it, and `skipped["threshold_line..."]` says
+    so.
 
     **Arguments:**
 
@@ -183,7 +192,7 @@ def sweep_figures(
 
     **Raises:**
 
-    - `ValueError`: only for a table that is not a table at all (empty, malformed, lacking
+    - `vmjax.InputError`: only for a table that is not a table at all (empty, malformed, lacking
         `p0`, `lambda_w`, `outcome` or `tissue`).
     """
     tab = as_table(table, required=("p0", "lambda_w", "outcome", "tissue"))
@@ -209,10 +218,13 @@ def sweep_figures(
         info = dict(zip([*present, "family"], key, strict=True))
         sfx = _suffix(info) if len(panels) > 1 else ""
         out.network = names.get(str(info["family"]))
+        th, line = out.line(sfx, sub)
         out.attempt(
             f"regime_diagram{sfx}",
-            lambda sub=sub: plot_regime_diagram(
+            lambda sub=sub, line=line: plot_sweep_diagram(
                 sub,
+                # A flat line's B is undefined: the diagram shows no line (the note says why).
+                fit=line if line is not None and np.isfinite(line.B) else False,
                 group_by=present,
                 theory=theory,
                 theory_kwargs=theory_kwargs,
@@ -220,7 +232,7 @@ def sweep_figures(
             ),
         )
         out.traces(sfx, sub, idx, t, perimeter, n_rows(tab), max_traces)
-        out.fits(sfx, sub, idx, threshold_offset)
+        out.fits(sfx, sub, idx, th, line, threshold_offset)
     return SweepFigures(paths=out.paths, skipped=out.skipped)
 
 
@@ -255,7 +267,11 @@ class _FigureSet:
         def draw():
             perim = np.asarray(perimeter, dtype=np.float64)
             if perim.ndim != 2 or perim.shape[0] != n_all:
-                raise ValueError(f"`perimeter` must have shape ({n_all}, T), got {perim.shape}")
+                raise ArgumentError(
+                    "perimeter",
+                    ArgumentError.NO_VALUE,
+                    f"must have shape ({n_all}, T), got {perim.shape}",
+                )
             ok = ~failed_mask(sub)
             lam = float_column(sub, "lambda_w")[ok]
             closed = outcome_column(sub)[ok] == "closed"
@@ -275,30 +291,56 @@ class _FigureSet:
 
         self.attempt(name, draw)
 
-    def fits(self, sfx, sub, idx, threshold_offset: bool) -> None:
-        """Fig. 6a (the threshold line) and 6b (closure times against the excess tension)."""
-        theory, theory_kwargs, present = self.theory, self.theory_kwargs, self.present
-        th = closure_thresholds(sub, group_by=present)
-        tp, tl, ts = threshold_points(th)
+    def line(self, sfx, sub) -> tuple[dict | None, ThresholdFit | None]:
+        """The group's thresholds and threshold line (flat where the thresholds do not depend
+        on p0, with the reason in `skipped`), or `None` (the reason in `skipped` for Figs. 6a
+        and 6b)."""
+        try:
+            th = closure_thresholds(sub, group_by=self.present)
+            tp, tl, ts = threshold_points(th)
+        except ValueError as e:
+            reason = f"{type(e).__name__}: {e}"
+            self.skipped[f"threshold_fit{sfx}"] = self.skipped[f"closure_times{sfx}"] = reason
+            return None, None
         if np.unique(np.round(tp, DECIMALS)).size < 2:
             reason = (
                 f"fewer than 2 p0 values with a bracketed threshold ({np.unique(tp).size}): "
                 "no threshold line to fit"
             )
             self.skipped[f"threshold_fit{sfx}"] = self.skipped[f"closure_times{sfx}"] = reason
-            return
+            return th, None
         try:
-            line = fit_threshold_line(tp, tl, ts)
+            line = fit_threshold_line(tp, tl, ts, allow_flat=True)
         except ValueError as e:
-            reason = f"ValueError: {e}"
+            reason = f"{type(e).__name__}: {e}"
             self.skipped[f"threshold_fit{sfx}"] = self.skipped[f"closure_times{sfx}"] = reason
+            return th, None
+        if not np.isfinite(line.B):
+            self.skipped[f"threshold_line{sfx}"] = (
+                f"the closure threshold is the same at every p0 swept (lambda_clo = "
+                f"{line.intercept:.3g} at the {np.unique(np.round(tp, DECIMALS)).size} p0 from "
+                f"{np.min(tp):g} to {np.max(tp):g}): it does not depend on p0 over this range, "
+                "so the line lambda_clo = A (B - p0) is flat (A = 0) and its B, where it "
+                "crosses zero, is undefined; threshold_fit shows the flat line, regime_diagram "
+                "none; a finer lambda_W grid or a wider p0 range would resolve a slope"
+            )
+        return th, line
+
+    def fits(self, sfx, sub, idx, th, line: ThresholdFit | None, threshold_offset: bool) -> None:
+        """Fig. 6a (the threshold line) and 6b (closure times against the excess tension)."""
+        if line is None:  # `line` said why
             return
-        self.attempt(
-            f"threshold_fit{sfx}",
-            lambda: plot_threshold_fit(
+        theory, theory_kwargs, present = self.theory, self.theory_kwargs, self.present
+
+        def draw_line():
+            ax = plot_threshold_fit(
                 th, line, theory=theory, theory_kwargs=theory_kwargs, network=self.network
-            ),
-        )
+            )
+            if not np.isfinite(line.B):
+                _label_flat(ax, line, float(np.mean(threshold_points(th)[0])))
+            return ax
+
+        self.attempt(f"threshold_fit{sfx}", draw_line)
         name = f"closure_times{sfx}"
         t_close = np.asarray(sub.get("closure_time", np.full(idx.size, np.nan)), dtype=float)
         use = (outcome_column(sub) == "closed") & ~failed_mask(sub) & np.isfinite(t_close)
@@ -331,6 +373,20 @@ class _FigureSet:
         self.attempt(name, draw)
 
 
+def _label_flat(ax, line: ThresholdFit, p0: float) -> None:
+    """Relabel the fitted line of a flat fit (`B` undefined) in the legend of Fig. 6a, with
+    its standard error at `p0` (the middle of the points)."""
+    for artist in ax.get_lines():
+        if str(artist.get_label()).startswith("fit"):
+            artist.set_label(
+                rf"fit: flat, $\lambda_\mathrm{{clo}} = {line.intercept:.3f} \pm "
+                rf"{float(line.stderr(p0)):.3f}$"
+                "\n"
+                r"at every $p_0$ ($A = 0$, $B$ undefined)"
+            )
+    ax.legend(loc="upper right")
+
+
 def prepare_sweep_figures() -> None:
     """Do the one-time work of a process's first `sweep_figures`, so that the call itself is
     quick: import matplotlib, load its fonts and build its mathtext parser, and compile the
@@ -345,12 +401,13 @@ def prepare_sweep_figures() -> None:
     try:
         p0 = np.repeat([3.0, 3.3, 3.6], 16)
         lam = np.tile(np.linspace(0.0, 1.5, 16), 3)
-        excess = lam - np.asarray(mf.lambda_clo(p0, gamma=1.429), dtype=float)
+        gamma = DOMAINS["gamma"].default
+        excess = lam - np.asarray(mf.lambda_clo(p0, gamma=gamma), dtype=float)
         closed = excess > 0.05
         n = p0.size
         table = dict(
             run=np.arange(n),
-            gamma=np.full(n, 1.429),
+            gamma=np.full(n, gamma),
             p0=p0,
             lambda_w=lam,
             tissue=np.array(["hex"] * n),

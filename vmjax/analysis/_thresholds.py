@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from .._domains import DOMAINS, ArgumentError, DataError
+
 #: The outcomes a sweep table may hold (`docs/model.md` section 4), and "failed" for a run that
 #: errored.
 OUTCOMES: tuple[str, ...] = ("closed", "partial", "open", "failed")
@@ -32,27 +34,30 @@ def as_table(table: Any, required: Sequence[str] = ()) -> dict[str, np.ndarray]:
 
     **Raises:**
 
-    - `ValueError`: if it is not a mapping of columns, if columns differ in length, if the table
-        has no rows, or if a `required` column is missing.
+    - `vmjax.ArgumentError`: if it is not a mapping of columns.
+    - `vmjax.DataError`: if columns differ in length or are not 1-D, if the table has no rows,
+        or if a `required` column is missing.
     """
     table = getattr(table, "table", table)
     if not isinstance(table, Mapping):
-        raise ValueError(
-            "`table` must be a dict of equal-length column arrays (or an object with a `.table` "
-            f"attribute holding one), got {type(table).__name__}"
+        raise ArgumentError(
+            "table",
+            ArgumentError.NO_VALUE,
+            "must be a dict of equal-length column arrays (or an object with a `.table` "
+            f"attribute holding one), got {type(table).__name__}",
         )
     cols = {str(k): np.asarray(v) for k, v in table.items()}
     for name, col in cols.items():
         if col.ndim != 1:
-            raise ValueError(f"column `{name}` of the table must be 1-D, got shape {col.shape}")
+            raise DataError(f"column `{name}` of the table must be 1-D, got shape {col.shape}")
     lengths = {name: len(col) for name, col in cols.items()}
     if len(set(lengths.values())) > 1:
-        raise ValueError(f"the table's columns must have equal lengths, got {lengths}")
+        raise DataError(f"the table's columns must have equal lengths, got {lengths}")
     if not cols or not next(iter(lengths.values())):
-        raise ValueError("the table is empty (no runs)")
+        raise DataError("the table is empty (no runs)")
     missing = [name for name in required if name not in cols]
     if missing:
-        raise ValueError(f"the table lacks the column(s) {missing}; it has {sorted(cols)}")
+        raise DataError(f"the table lacks the column(s) {missing}; it has {sorted(cols)}")
     return cols
 
 
@@ -63,11 +68,11 @@ def n_rows(tab: Mapping[str, np.ndarray]) -> int:
 def float_column(tab: Mapping[str, np.ndarray], name: str) -> np.ndarray:
     try:
         col = np.asarray(tab[name], dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"column `{name}` must be numeric") from e
+    except (TypeError, ValueError):
+        raise DataError(f"column `{name}` must be numeric") from None
     if not np.all(np.isfinite(col)):
         bad = np.flatnonzero(~np.isfinite(col))[:10].tolist()
-        raise ValueError(f"column `{name}` holds NaN or inf (at rows {bad})")
+        raise DataError(f"column `{name}` holds NaN or inf (at rows {bad})")
     return col
 
 
@@ -75,7 +80,7 @@ def outcome_column(tab: Mapping[str, np.ndarray]) -> np.ndarray:
     out = np.asarray(tab["outcome"]).astype(str)
     bad = sorted(set(np.unique(out)) - set(OUTCOMES))
     if bad:
-        raise ValueError(f"column `outcome` holds unknown values {bad}; expected one of {OUTCOMES}")
+        raise DataError(f"column `outcome` holds unknown values {bad}; expected one of {OUTCOMES}")
     return out
 
 
@@ -104,8 +109,10 @@ def key_value(x: Any) -> Any:
 def group_keys(tab: Mapping[str, np.ndarray], group_by: Sequence[str]) -> list[tuple]:
     for name in group_by:
         if name not in tab:
-            raise ValueError(
-                f"`group_by` names the column `{name}`, which the table lacks; it has {sorted(tab)}"
+            raise ArgumentError(
+                "group_by",
+                ArgumentError.NO_VALUE,
+                f"names the column `{name}`, which the table lacks; it has {sorted(tab)}",
             )
     cols = [tab[name] for name in group_by]
     return [tuple(key_value(c[i]) for c in cols) for i in range(n_rows(tab))]
@@ -128,7 +135,7 @@ def select(table: Any, **equals: Any) -> dict[str, np.ndarray]:
 
     **Raises:**
 
-    - `ValueError`: for a bad table or a column the table lacks.
+    - `vmjax.InputError` (a `ValueError`): for a bad table or a column the table lacks.
     """
     tab = as_table(table, required=tuple(equals))
     keep = np.ones(n_rows(tab), dtype=bool)
@@ -238,8 +245,8 @@ def closure_thresholds(
 
     **Raises:**
 
-    - `ValueError`: for an empty or malformed table, a missing column, NaN in `p0` or
-        `lambda_w`, or an unknown outcome.
+    - `vmjax.InputError` (a `ValueError`): for an empty or malformed table, a missing column,
+        NaN in `p0` or `lambda_w`, or an unknown outcome.
     """
     group_by = tuple(group_by)
     tab = as_table(table, required=("p0", "lambda_w", "outcome", "tissue"))
@@ -432,7 +439,7 @@ def threshold_points(
 
 def theory_threshold(
     p0: Any,
-    gamma: float = 1.429,
+    gamma: float = DOMAINS["gamma"].default,
     n_wound: float = 1,
     *,
     n_cells: float = 225,

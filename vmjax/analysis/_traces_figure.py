@@ -5,6 +5,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._domains import ArgumentError, DataError
 from .._plotting import colormap, new_axes, rc
 from .._plotting import norm as value_norm
 from ._common import OUTCOME_STYLES, SYMBOL, describe, panel
@@ -32,7 +33,7 @@ def _match(values: np.ndarray, wanted: Any, name: str) -> np.ndarray:
     for w in wanted:
         hit = np.isclose(values, w, rtol=1e-9, atol=1e-9)
         if not np.any(hit):
-            raise ValueError(f"`{name}={w:g}` is not in the table; it holds {present.tolist()}")
+            raise ArgumentError(name, float(w), f"not in the table; it holds {present.tolist()}")
         keep |= hit
     return keep
 
@@ -58,18 +59,23 @@ def plot_perimeter_traces(
 
     **Selection.** The other coordinate must be a single value: with `by="p0"`, `lambda_w`
     picks the $\lambda_W$ (by default the table's only one; if it holds several, a
-    `ValueError` lists them, since traces at different tensions in one panel would be
+    `vmjax.ArgumentError` lists them, since traces at different tensions in one panel would be
     misread as a $p_0$ effect). `p0` then optionally picks a subset of the $p_0$ to show (a
     number or a list; default all). With `by="lambda_w"` the roles swap. Values match to
     $10^{-9}$.
 
     **Ends of runs.** A run stops when it closes or opens, and its trace is NaN after that.
-    Each line ends where its data end, with the outcome's marker of Fig. 4 at its last sample:
-    a filled circle where the run closed (the area fell below its closure ratio, 1/64 of the
-    initial area by default, so the perimeter ends near 1/8 of its initial value, not at 0) and
-    a hollow square where it opened. Nothing is drawn past the data. With several networks, the
-    mean is drawn only while every network at that value has data: a mean over the networks
-    still running would be biased towards the slow ones. Failed runs are left out.
+    Each line ends where the run stopped, with the outcome's marker of Fig. 4 there: a filled
+    circle where the run closed (the area fell below its closure ratio, 1/64 of the initial
+    area by default, so the perimeter ends near 1/8 of its initial value, not at 0) and a
+    hollow square where it opened. The stop falls between two samples of the trace's grid: with
+    the table's `t_final` and `perimeter_final` (a sweep's), the line is drawn on from its last
+    sample to the run's stop, so that a run closing before the first sample after 0 still shows
+    its line and its marker; without them, the line and its marker end at the last sample.
+    Nothing is drawn past the run. The legend is below the axes, where it hides no marker.
+    With several networks, the mean is drawn only while every network at that value has data:
+    a mean over the networks still running would be biased towards the slow ones. Failed runs
+    are left out.
 
     **What is shown.** When `p0` (or, with `by="lambda_w"`, `lambda_w`) picks only some of
     the values the table holds at the fixed coordinate, the title says so ("8 of 31 $p_0$
@@ -97,36 +103,48 @@ def plot_perimeter_traces(
 
     **Raises:**
 
-    - `ValueError`: for shapes that do not match, a bad `by`, a selector value absent from the
-        table, an ambiguous fixed coordinate, several groups, or no run left to draw.
+    - `vmjax.ArgumentError`: for shapes that do not match, a bad `by`, a selector value absent
+        from the table, an ambiguous fixed coordinate, or several groups.
+    - `vmjax.DataError`: for a malformed table, no run left to draw, or a run without a finite,
+        positive initial perimeter.
     """
     if perimeter is None and table is None:
         result = t
         try:
             t, perimeter, table = result.t, result.perimeter, result.table
-        except AttributeError as e:
-            raise ValueError(
-                "pass `t, perimeter, table`, or one object with `.t`, `.perimeter`, `.table`"
-            ) from e
+        except AttributeError:
+            raise ArgumentError(
+                "t",
+                ArgumentError.NO_VALUE,
+                "pass `t, perimeter, table`, or one object with `.t`, `.perimeter`, `.table`",
+            ) from None
     if perimeter is None or table is None:
-        raise ValueError("pass both `perimeter` and `table` (or one SweepResult-like object)")
+        raise ArgumentError(
+            "perimeter",
+            ArgumentError.NO_VALUE,
+            "pass both `perimeter` and `table` (or one SweepResult-like object)",
+        )
     tab = as_table(table, required=("p0", "lambda_w", "outcome"))
     t = np.asarray(t, dtype=np.float64)
     perim = np.asarray(perimeter, dtype=np.float64)
     if t.ndim != 1 or not np.all(np.isfinite(t)):
-        raise ValueError(f"`t` must be a finite 1-D time grid, got shape {t.shape}")
+        raise ArgumentError(
+            "t", ArgumentError.NO_VALUE, f"must be a finite 1-D time grid, got shape {t.shape}"
+        )
     if perim.shape != (n_rows(tab), t.size):
-        raise ValueError(
-            f"`perimeter` must have shape (runs, times) = ({n_rows(tab)}, {t.size}), "
-            f"got {perim.shape}"
+        raise ArgumentError(
+            "perimeter",
+            ArgumentError.NO_VALUE,
+            f"must have shape (runs, times) = ({n_rows(tab)}, {t.size}), got {perim.shape}",
         )
     if by not in ("p0", "lambda_w"):
-        raise ValueError(f'`by` must be "p0" or "lambda_w", got {by!r}')
+        raise ArgumentError("by", by, 'must be "p0" or "lambda_w"')
     rows, other, fixed, colour_col, n_present = _select_rows(tab, by, p0, lambda_w)
     info = panel({k: v[rows] for k, v in tab.items()}, group_by)
 
-    lines = _trace_lines(perim, tab, rows, normalise)
+    lines, scale = _trace_lines(perim, tab, rows, normalise)
     outcome = outcome_column(tab)[rows]
+    stops = _stops(tab, rows, scale, t, lines, outcome)
 
     with rc():
         ax = new_axes(ax)
@@ -138,25 +156,22 @@ def plot_perimeter_traces(
         for v in values:
             at = np.isclose(colour_col[rows], v, rtol=0, atol=10.0**-DECIMALS)
             colour = cmap(norm(v))
-            if np.sum(at) == 1:
-                ax.plot(t, lines[at][0], color=colour, lw=1.6)
-            else:
-                several = True
-                for y in lines[at]:
-                    ax.plot(t, y, color=colour, lw=0.6, alpha=0.45)
+            several |= bool(np.sum(at) > 1)
+            for j in np.flatnonzero(at):
+                x, y, stop = _to_stop(t, lines[j], stops[j])
+                if np.sum(at) == 1:
+                    ax.plot(x, y, color=colour, lw=1.6)
+                else:
+                    ax.plot(x, y, color=colour, lw=0.6, alpha=0.45)
+                if stop is not None:
+                    xs, ys, cs = ends[outcome[j]]
+                    xs.append(stop[0])
+                    ys.append(stop[1])
+                    cs.append(colour)
+            if np.sum(at) > 1:
                 # NaN from the first time a network's run has stopped: a mean over the
                 # survivors would be biased towards the networks that are still running.
                 ax.plot(t, np.mean(lines[at], axis=0), color=colour, lw=2.4)
-            for y, fate in zip(lines[at], outcome[at], strict=True):
-                finite = np.flatnonzero(np.isfinite(y))
-                # A closed run is marked even at the grid's end; an open one only if it
-                # stopped before it (open at t_max is not a stop).
-                stopped = finite.size and (fate == "closed" or finite[-1] + 1 < t.size)
-                if fate in ends and stopped:
-                    xs, ys, cs = ends[fate]
-                    xs.append(t[finite[-1]])
-                    ys.append(y[finite[-1]])
-                    cs.append(colour)
         handles = _draw_ends(ax, ends, small=several)
         from matplotlib.cm import ScalarMappable
 
@@ -176,8 +191,12 @@ def plot_perimeter_traces(
                 *handles,
             ]
         if handles:
-            ax.legend(handles=handles, loc="best", fontsize="small")
-        ax.set_xlim(t[0], t[-1])
+            # Below the axes: inside, where "best" puts it, it hid the markers of the fastest
+            # runs (they end low and early, where the legend fits between the lines).
+            ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.17),
+                      ncols=2, frameon=False, fontsize="small")  # fmt: skip
+        t_end = max([float(t[-1])] + [s[0] for s in stops if s is not None])
+        ax.set_xlim(t[0], t_end)
         ax.set_ylim(bottom=-0.02 * ax.get_ylim()[1])
         ax.set_xlabel(r"time $t\ /\ \tau_\mu$")
         ax.set_ylabel(
@@ -229,13 +248,15 @@ def _select_rows(tab, by: str, p0, lambda_w):
     if fixed is None:
         present = np.unique(np.round(other_col[valid], DECIMALS))
         if present.size != 1:
-            raise ValueError(
+            raise ArgumentError(
+                other,
+                ArgumentError.NO_VALUE,
                 f"the table holds several {other} values {present.tolist()}: choose one with "
-                f"`{other}=` (traces are drawn at one {other}, coloured by {by})"
+                f"`{other}=` (traces are drawn at one {other}, coloured by {by})",
             )
         fixed = float(present[0])
     elif np.ndim(fixed) != 0:
-        raise ValueError(f"`{other}` must be one number when colouring by {by!r}, got {fixed!r}")
+        raise ArgumentError(other, fixed, f"must be one number when colouring by {by!r}")
     keep = valid & _match(other_col, fixed, other)
     if chosen[by] is not None:
         keep &= _match(colour_col, chosen[by], by)
@@ -243,19 +264,61 @@ def _select_rows(tab, by: str, p0, lambda_w):
     n_present = np.unique(np.round(colour_col[at_fixed], DECIMALS)).size
     rows = np.flatnonzero(keep)
     if rows.size == 0:
-        raise ValueError(f"no valid run at {other} = {fixed:g} to draw")
+        raise DataError(f"no valid run at {other} = {fixed:g} to draw")
     return rows, other, fixed, colour_col, n_present
 
 
-def _trace_lines(perim, tab, rows, normalise: bool) -> np.ndarray:
-    """The traces of `rows` as drawn, normalised: the data, NaN after a run has stopped."""
+def _trace_lines(perim, tab, rows, normalise: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The traces of `rows` as drawn, normalised: the data, NaN after a run has stopped; and
+    what each was divided by (ones when not normalised)."""
     lines = perim[rows].copy()
-    if normalise:
-        first = lines[:, 0].copy()
-        if "perimeter_0" in tab:
-            p_init = np.asarray(tab["perimeter_0"], dtype=np.float64)[rows]
-            first = np.where(np.isfinite(first) & (first > 0), first, p_init)
-        if not np.all(np.isfinite(first) & (first > 0)):
-            raise ValueError("cannot normalise: a run has no finite, positive initial perimeter")
-        lines = lines / first[:, None]
-    return lines
+    if not normalise:
+        return lines, np.ones(rows.size)
+    first = lines[:, 0].copy()
+    if "perimeter_0" in tab:
+        p_init = np.asarray(tab["perimeter_0"], dtype=np.float64)[rows]
+        first = np.where(np.isfinite(first) & (first > 0), first, p_init)
+    if not np.all(np.isfinite(first) & (first > 0)):
+        raise DataError("cannot normalise: a run has no finite, positive initial perimeter")
+    return lines / first[:, None], first
+
+
+def _stops(tab, rows, scale, t, lines, outcome) -> list:
+    """Where each run of `rows` stopped, `(t, perimeter)` as drawn, or `None` for a run that
+    did not stop (partial, or open at the grid's end: reaching t_max is not a stop) or has
+    no data. From the table's `t_final` and `perimeter_final` where it has them (the stop lies
+    between two samples of the grid), else the last sample."""
+    missing = np.full(n_rows(tab), np.nan)
+    t_final = np.asarray(tab.get("t_final", missing), dtype=np.float64)
+    p_final = np.asarray(tab.get("perimeter_final", missing), dtype=np.float64)
+    out = []
+    for j, r in enumerate(rows):
+        finite = np.flatnonzero(np.isfinite(lines[j]))
+        # A closed run is marked even at the grid's end; an open one only if it stopped before.
+        if not finite.size or not (
+            outcome[j] == "closed" or (outcome[j] == "open" and finite[-1] + 1 < t.size)
+        ):
+            out.append(None)
+            continue
+        k = finite[-1]
+        end = (float(t[k]), float(lines[j, k]))
+        tf, pf = t_final[r], p_final[r] / scale[j]
+        if np.isfinite(tf) and np.isfinite(pf) and tf > t[k] + 1e-9:
+            end = (float(tf), float(pf))
+        out.append(end)
+    return out
+
+
+def _to_stop(t, y, stop) -> tuple[np.ndarray, np.ndarray, tuple | None]:
+    """One run's line as drawn: its samples up to the last finite one, then its stop, which
+    lies before the next sample (it takes that sample's place; past the grid's end, it is
+    appended)."""
+    finite = np.flatnonzero(np.isfinite(y))
+    if stop is None or not finite.size or stop[0] <= t[finite[-1]]:
+        return t, y, stop
+    k = finite[-1] + 1
+    if k == t.size:
+        return np.append(t, stop[0]), np.append(y, stop[1]), stop
+    x, y = t.copy(), y.copy()
+    x[k], y[k] = stop
+    return x, y, stop

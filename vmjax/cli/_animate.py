@@ -14,10 +14,11 @@ def add_animate_parser(sub) -> None:
         description="Animate a wound closing or opening: the run of a `vmjax simulate --out` "
         "folder is simulated again from its initial_tissue.json with the parameters and options "
         "of its result.json (a sweep's run N, with --run N, from its row, its network in "
-        "tissues/ and the sweep's options), checked to reproduce the recorded outcome, and each "
-        "frame "
+        "tissues/ and the sweep's options; a sweep shared by several processes, with its "
+        "process-<i> folders, too), checked to reproduce the recorded outcome, and each frame "
         "shows the tissue, cells coloured by their number of sides as in the paper's Fig. 1, "
-        "with the time in tau_mu, beside the wound's area and perimeter.",
+        "with the time in tau_mu, beside the wound's area and perimeter. Nothing is written "
+        "unless the whole animation is.",
     )
     p.add_argument(
         "result_dir",
@@ -28,7 +29,8 @@ def add_animate_parser(sub) -> None:
         "--run",
         type=domain("--run", "run"),
         default=None,
-        help="the run of a sweep folder to animate (its run column in runs.csv)",
+        help="the run of a sweep folder to animate (its run column in runs.csv); a simulate "
+        "folder holds one run and takes no --run",
     )
     p.add_argument("--out", required=True, help="the animation: wound.gif, or wound.mp4 (ffmpeg)")
     p.add_argument("--frames", type=domain("--frames", "frames"), default=60,

@@ -12,7 +12,7 @@ import os
 import sys
 
 __all__ = [
-    "FLAGS",
+    "add_option_flags",
     "domain",
     "flag",
     "EXIT_FAILED",
@@ -39,17 +39,43 @@ class Parser(argparse.ArgumentParser):
         sys.exit(EXIT_USAGE)
 
 
-#: The flags whose name is not the API argument's with dashes.
-FLAGS = {
-    "t_relax": "--relax-time",
-    "lloyd_iterations": "--lloyd",
-    "allow_unphysical": "--allow-unphysical",
-}
-
-
 def flag(argument: str) -> str:
-    """The command-line flag of an API argument (`rtol` -> `--rtol`)."""
-    return FLAGS.get(argument, "--" + argument.replace("_", "-"))
+    """The command-line flag of an API argument (`rtol` -> `--rtol`; `t_relax` ->
+    `--relax-time`): `vmjax._domains.flag_of`, from the one table of arguments. An argument of
+    the API only (or of no table) is shown as `--name-with-dashes`."""
+    from .._domains import flag_of
+
+    return flag_of(argument) or "--" + argument.replace("_", "-")
+
+
+def add_option_flags(p, names, context: str = "simulate", *, suppress: bool = False) -> None:
+    """Add one flag per option in `names` to the argparse parser `p`, from its definition in
+    `vmjax._domains.DOMAINS` (type, domain, default and help): the one source of the run flags
+    of `vmjax simulate` and `vmjax sweep`. A flag not given is `None` (or absent with
+    `suppress`), so that the API's (or a preset's) default applies.
+    """
+    from .._domains import DOMAINS
+
+    omit = argparse.SUPPRESS if suppress else None
+    for name in names:
+        dom = DOMAINS[name]
+        fl = flag(name)
+        default = dom.default_for(context)
+        shown = f"{default:g}" if isinstance(default, float) else default
+        text = dom.why + ("" if default is None else f" (default {shown})")
+        if dom.kind == "bool" and name == "t1":
+            group = p.add_mutually_exclusive_group()
+            group.add_argument("--t1", dest="t1", action="store_const", const=True,
+                               default=omit, help=text)  # fmt: skip
+            group.add_argument("--no-t1", dest="t1", action="store_const", const=False,
+                               default=omit, help="switch T1s off")  # fmt: skip
+        elif dom.kind == "bool":
+            p.add_argument(fl, dest=name, action="store_const", const=True, default=omit,
+                           help=dom.why)  # fmt: skip
+        elif dom.kind == "choice":
+            p.add_argument(fl, dest=name, choices=dom.choices, default=omit, help=text)
+        else:
+            p.add_argument(fl, dest=name, type=domain(fl, name), default=omit, help=text)
 
 
 def domain(flag_name: str, argument: str | None = None):
@@ -111,14 +137,19 @@ def positive_int(name):
 
 
 def check_writable(path):
-    """Raise a `ValueError` naming `--out` unless `path` is (or can become) a writable folder."""
+    """Raise a `vmjax.ArgumentError` naming `--out` unless `path` is (or can become) a
+    writable folder."""
+    from .._domains import ArgumentError
+
     if os.path.exists(path) and not os.path.isdir(path):
-        raise ValueError(f"--out {path!r} exists and is not a folder")
+        raise ArgumentError("out", path, "exists and is not a folder")
     parent = os.path.dirname(os.path.abspath(path)) or "."
     while not os.path.exists(parent):
         parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise ArgumentError("out", path, f"{parent!r} is a file, not a folder")
     if not os.access(parent, os.W_OK):
-        raise ValueError(f"--out {path!r}: cannot write in {parent!r}")
+        raise ArgumentError("out", path, f"cannot write in {parent!r}")
 
 
 def enable_compilation_cache():

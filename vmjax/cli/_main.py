@@ -1,10 +1,12 @@
 """The `vmjax` program: the parser of every command, and how errors end.
 
-- A usage error (bad flags or values, an unreadable or malformed input file: `ValueError`,
-  `OSError`) is one line on stderr, `vmjax: error: ...`, and exit status 2, no traceback.
+- A usage error (bad flags or values, an unreadable or malformed input file: a
+  `vmjax.InputError` or an `OSError` about a file) is one line on stderr, `vmjax: error: ...`,
+  and exit status 2, no traceback.
 - A run that could not be completed (`vmjax.SimulationError`, a topology failure) is one line
   and exit status 1.
-- Anything else is an internal error: its traceback, then one line saying so, exit status 1.
+- Anything else is an internal error, a defect of vmjax (a plain `ValueError` from numpy or JAX
+  included): its traceback, then one line saying so, exit status 1.
 - An interrupt (Ctrl-C) exits with 130; what was finished is on disk (sweeps write as they go).
 """
 
@@ -76,7 +78,7 @@ def main(argv=None) -> int:
         # `import vmjax` does not do, so this must come first; a value the user set is kept.
         # Library users can set `EQX_ON_ERROR=nan` themselves for the same effect (README).
         os.environ.setdefault("EQX_ON_ERROR", "nan")
-    from .._domains import ArgumentError
+    from .._domains import ArgumentError, InputError
     from .._results import SimulationError
     from ..topology import TopologyError
 
@@ -85,7 +87,7 @@ def main(argv=None) -> int:
     except ArgumentError as e:  # the API's argument named as the command line's flag
         sys.stderr.write(f"vmjax: error: {e.message(flag(e.argument))}\n")
         return EXIT_USAGE
-    except (ValueError, OSError) as e:
+    except (InputError, OSError) as e:
         sys.stderr.write(f"vmjax: error: {_message(e)}\n")
         return EXIT_USAGE
     except (SimulationError, TopologyError) as e:

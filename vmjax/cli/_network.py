@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
+from .._domains import ArgumentError
 from ._common import EXIT_FAILED, EXIT_USAGE, finite_float, positive_int
 
 __all__ = ["add_network_parser"]
@@ -83,11 +85,12 @@ def add_network_parser(sub) -> None:
     )
     fi.add_argument(
         "--preferred-area",
-        choices=("mean", "own"),
-        default="mean",
-        help="A0 = 1, the mean cell area (default), or each cell's own area",
+        choices=("own", "mean"),
+        default="own",
+        help="each cell's preferred area A0: its own area in the image (default), or the mean "
+        "cell area for every cell (docs/images.md says why)",
     )
-    fi.add_argument("--background", type=int, default=0, help="labels: id of no cell (0)")
+    fi.add_argument("--background", type=int, default=None, help="labels: the id of no cell (0)")
     fi.add_argument("--invert", action="store_true", help="skeleton: dark lines on bright")
     fi.add_argument(
         "--no-match-areas",
@@ -125,6 +128,8 @@ def _point(s: str):
         x, y = (float(v) for v in s.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"--wound-at must be X,Y in pixels, got {s!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"--wound-at must be finite X,Y in pixels, got {s!r}")
     return (x, y)
 
 
@@ -140,38 +145,99 @@ def _labels(s: str):
     return out
 
 
+#: What each kind of output may be called: the network is JSON, the drawing a figure.
+_IMAGE_EXTENSIONS = (".png", ".tif", ".tiff", ".npy", ".jpg", ".jpeg", ".pdf", ".svg")
+
+
 def _check_file_out(path: str, flag: str) -> None:
+    """Refuse an output file that cannot be written, before any work.
+
+    **Raises:** `vmjax.ArgumentError` naming `flag`.
+    """
+    name = flag.lstrip("-").replace("-", "_")
     if os.path.isdir(path):
-        raise ValueError(f"{flag} {path!r} is a folder; give a file name")
+        raise ArgumentError(name, path, "is a folder; give a file name")
     parent = os.path.dirname(os.path.abspath(path))
+    above = parent
+    while not os.path.exists(above):
+        above = os.path.dirname(above)
+    if os.path.isfile(above):
+        raise ArgumentError(name, path, f"{above!r} is a file, not a folder")
     if not os.path.isdir(parent):
-        raise ValueError(f"{flag} {path!r}: the folder {parent!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{flag} {path!r}: cannot write in {parent!r}")
+        raise ArgumentError(name, path, f"the folder {parent!r} does not exist")
+    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise ArgumentError(name, path, f"cannot write in {parent!r}")
+
+
+def _check_plot_out(path: str) -> None:
+    """`--plot`: a writable file of a format matplotlib writes."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    _check_file_out(path, "--plot")
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if ext not in formats:
+        raise ArgumentError(
+            "plot", path, f"must end in a figure format ({', '.join(sorted(formats))}), e.g. .png"
+        )
+
+
+def _check_outputs(args) -> None:
+    """`--out` and `--plot` of `from-image`: writable, distinct, and not the input image."""
+    _check_file_out(args.out, "--out")
+    if os.path.splitext(args.out)[1].lower() in _IMAGE_EXTENSIONS:
+        raise ArgumentError(
+            "out", args.out, "is the tissue JSON to write: give a .json name (--plot draws)"
+        )
+    if os.path.exists(args.image) and os.path.exists(args.out):
+        if os.path.samefile(args.image, args.out):
+            raise ArgumentError("out", args.out, "is the input image; give another file name")
+    if args.plot:
+        _check_plot_out(args.plot)
+        same = os.path.abspath(args.plot) in (
+            os.path.abspath(args.out),
+            os.path.abspath(args.image),
+        )
+        if same:
+            raise ArgumentError("plot", args.plot, "is the input image or --out; give another name")
+
+
+def _check_kind_flags(args) -> None:
+    """Flags of one kind of image are refused for the other, not ignored."""
+    if args.kind == "skeleton" and args.background is not None:
+        raise ArgumentError(
+            "background", args.background, "applies to --kind labels, not to a skeleton"
+        )
+    if args.kind == "labels" and args.invert:
+        raise ArgumentError(
+            "invert", ArgumentError.NO_VALUE, "applies to --kind skeleton, not to a label image"
+        )
+    if args.wound_at is not None and args.wound_cells is None:
+        args.wound_cells = 1
 
 
 def _wound(args):
     if args.wound_labels is not None:
         if args.wound_cells is not None and args.wound_cells != len(args.wound_labels):
-            raise ValueError(
-                f"--wound-cells {args.wound_cells} disagrees with the "
-                f"{len(args.wound_labels)} --wound-labels; give one of them"
+            raise ArgumentError(
+                "wound_cells",
+                args.wound_cells,
+                f"disagrees with the {len(args.wound_labels)} --wound-labels; give one of them",
             )
         return args.wound_labels
     if args.wound_at is not None:
-        return {"at": args.wound_at, "n_cells": args.wound_cells or 1}
+        return {"at": args.wound_at, "n_cells": args.wound_cells}
     return args.wound_cells
 
 
-def _cmd_from_image(args) -> int:
-    from .._plotting import save
-    from ..mesh import from_label_image, from_skeleton, read_image
+#: The API's names of the parts of `wound=`, as the flags that set them.
+_WOUND_FLAGS = {"wound['at']": "wound_at", "wound['n_cells']": "wound_cells"}
 
-    _check_file_out(args.out, "--out")
-    if args.plot:
-        _check_file_out(args.plot, "--plot")
-    if args.pixel_size is not None and args.pixel_size <= 0:
-        raise ValueError(f"--pixel-size must be > 0, got {args.pixel_size}")
+
+def _import(args):
+    """The tissue of `from-image`, its wound errors named by the flag that set the wound."""
+    from ..mesh import from_label_image, from_skeleton
+
     common = dict(
         pixel_size=args.pixel_size,
         wound=_wound(args),
@@ -183,9 +249,36 @@ def _cmd_from_image(args) -> int:
     )
     try:
         if args.kind == "labels":
-            tissue = from_label_image(args.image, background=args.background, **common)
+            background = 0 if args.background is None else args.background
+            return from_label_image(args.image, background=background, **common)
+        return from_skeleton(args.image, invert=args.invert, **common)
+    except ArgumentError as e:
+        if e.argument == "wound":
+            which = "wound_labels" if args.wound_labels is not None else "wound_cells"
+        elif e.argument in _WOUND_FLAGS:
+            which = _WOUND_FLAGS[e.argument]
         else:
-            tissue = from_skeleton(args.image, invert=args.invert, **common)
+            raise
+        value = {"wound_labels": args.wound_labels, "wound_at": args.wound_at}.get(
+            which, args.wound_cells
+        )
+        raise ArgumentError(which, _flag_value(value), e.allowed, e.hint) from None
+
+
+def _flag_value(value) -> str | int:
+    if isinstance(value, list | tuple):
+        return ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value)
+    return value
+
+
+def _cmd_from_image(args) -> int:
+    from .._plotting import save
+    from ..mesh import read_image
+
+    _check_kind_flags(args)
+    _check_outputs(args)
+    try:
+        tissue = _import(args)
         image = read_image(args.image) if args.plot else None
     except ImportError as e:
         sys.stderr.write(f"vmjax: error: {e}\n")
@@ -204,15 +297,41 @@ def _cmd_from_image(args) -> int:
 
 def _cmd_show(args) -> int:
     from .._plotting import save
-    from ..mesh import load_tissue, read_image
+    from ..mesh import ImageError, load_tissue, read_image
+    from ..mesh._image_io import image_size
 
+    for used, name in ((args.image, "image"), (args.labels, "labels")):
+        if used and not args.plot:
+            raise ArgumentError(name, ArgumentError.NO_VALUE, "is for drawing: give --plot too")
     tissue = load_tissue(args.tissue)
     if args.plot:
-        _check_file_out(args.plot, "--plot")
+        _check_plot_out(args.plot)
+    meta = tissue.metadata
+    labels = meta.get("labels")
+    if args.labels and (labels is None or len(labels) != tissue.n_cells):
+        raise ArgumentError(
+            "labels",
+            ArgumentError.NO_VALUE,
+            f"{args.tissue} has no image labels (it was not imported from an image)",
+        )
+    if args.image and "image_shape" not in meta:
+        raise ArgumentError(
+            "image",
+            args.image,
+            f"{args.tissue} was not imported from an image, so it cannot be drawn over one",
+        )
     image = None
     if args.image:
         try:
-            image = _backdrop(read_image(args.image), tissue.metadata.get("kind"))
+            # The size from the header first: a wrong image is refused before it is decoded.
+            size = image_size(args.image)
+            h, w = meta["image_shape"]
+            if size != (h, w):
+                raise ImageError(
+                    f"{args.image}: the image is {size[1]} x {size[0]} px, but {args.tissue} "
+                    f"was imported from one of {w} x {h} px"
+                )
+            image = _backdrop(read_image(args.image), meta.get("kind"))
         except ImportError as e:
             sys.stderr.write(f"vmjax: error: {e}\n")
             return EXIT_FAILED
@@ -221,8 +340,6 @@ def _cmd_show(args) -> int:
     if args.plot:
         fig = _draw(tissue, image, labels=args.labels)
         summary["plot"] = save(fig, args.plot, dpi=150)
-    elif args.image:
-        raise ValueError("--image is for drawing: give --plot too")
     _report(summary, args.json)
     return 0
 
@@ -248,6 +365,8 @@ def _draw(tissue, image, labels: bool):
     if meta.get("unit_length"):
         title += f"; unit of length {meta['unit_length']:.3g} (pixel size {meta['pixel_size']:g})"
     ax.set_title(title)
+    # plot_tissue's legend sits under the axes: leave room for it in the saved figure.
+    ax.figure.subplots_adjust(bottom=0.16, top=0.92)
     return ax.figure
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from ._common import check_writable, enable_compilation_cache, set_cpu_devices
+from ._common import enable_compilation_cache, set_cpu_devices
 
 
 def add_reproduce_parser(sub) -> None:
@@ -19,28 +19,30 @@ def add_reproduce_parser(sub) -> None:
         "standard errors and the mean-field prediction, and say what differs. --quick (the "
         "default) takes coarser grids and 3 Voronoi networks (about 1,450 runs, a "
         "few minutes on 2 cores); --full is the paper's resolution with 10 networks (about "
-        "9,900 runs). Sweeps are written as they run; --resume continues.",
+        "9,900 runs). Sweeps are written as they run; --resume continues. --out must be a new "
+        "or empty folder, or one that reproduce wrote in the same mode.",
     )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", dest="mode", action="store_const", const="quick",
                    help="coarser grids, 3 Voronoi networks (the default)")  # fmt: skip
     g.add_argument("--full", dest="mode", action="store_const", const="full",
                    help="the paper's resolution, 10 Voronoi networks")  # fmt: skip
-    p.add_argument("--out", required=True, help="output folder (figures, data, REPORT.md)")
-    p.add_argument("--resume", action="store_true", help="continue the sweeps already in --out")
+    p.add_argument("--out", required=True, help="output folder (figures, data, REPORT.md): new, "
+                   "empty, or one reproduce wrote in the same mode")  # fmt: skip
+    p.add_argument("--resume", action="store_true",
+                   help="continue the reproduce run in --out (same mode)")  # fmt: skip
     p.add_argument("--no-progress", dest="progress", action="store_false",
                    help="no progress output")  # fmt: skip
     p.set_defaults(func=_cmd_reproduce, mode="quick")
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    check_writable(args.out)
-    sweeps = os.path.join(args.out, "sweeps")
-    if not args.resume and os.path.isdir(sweeps) and os.listdir(sweeps):
-        raise ValueError(
-            f"--out {args.out} already holds sweeps: pass --resume to continue them, or "
-            "choose another folder"
-        )
+    from ..reproduce import STUDIES
+    from ..reproduce._folder import check_out
+
+    # Before JAX starts (`set_cpu_devices`) and before anything is written; `reproduce` checks
+    # again for callers of the API.
+    check_out(args.out, args.mode, args.resume, STUDIES)
     set_cpu_devices(os.cpu_count() or 1)
     enable_compilation_cache()
     from ..reproduce import reproduce

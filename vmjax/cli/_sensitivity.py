@@ -18,19 +18,30 @@ def add_sensitivity_parser(sub) -> None:
         "sensitivity",
         help="exact derivatives of the closure time and wound curves",
         description=(
-            "Differentiate one run (the flags of `vmjax simulate`) with respect to gamma, p0, "
-            "lambda_W: the derivative of what simulate computes, including how every T1 time "
-            "and the closure time move. Prints a table; --json prints the numbers."
+            "Differentiate one run (the flags of `vmjax simulate`, a ramped wound tension "
+            "included: --tension ramp) with respect to gamma, p0, lambda_W or a ramp's lambda_0, "
+            "lambda_1, t_on, t_ramp: the derivative of what simulate computes, including how "
+            "every T1 time and the closure time move. Prints a table; --json prints the "
+            "numbers. Runs at rtol 1e-8 (atol rtol / 100) unless --rtol / --atol say otherwise: "
+            "derivatives "
+            "need tighter tolerances than values."
         ),
     )
     add_network_flags(p)
     add_model_flags(p)
     add_run_flags(p)
+    # A sensitivity samples at --ts and runs in float64: these two are refused when given.
+    p.set_defaults(save_every=None, dtype=None)
     p.add_argument(
-        "--wrt", default="gamma,p0,lambda_w", help="parameters, comma-separated (gamma,p0,lambda_w)"
+        "--wrt",
+        default=None,
+        help="parameters, comma-separated, among gamma, p0, k and the tension's: lambda_w, or a "
+        "ramp's lambda_0, lambda_1, t_on, t_ramp (default: gamma, p0 and the tension's)",
     )
     p.add_argument(
-        "--ts", default=None, help="sample times START:STOP:STEP or a,b,c (40 up to the end)"
+        "--ts",
+        default=None,
+        help="sample times in [0, --t-max], START:STOP:STEP or a,b,c (40 up to the end)",
     )
     p.add_argument("--mode", choices=("forward", "reverse"), default="forward")
     p.add_argument("--fd-check", action="store_true", help="also central differences of simulate")
@@ -42,34 +53,35 @@ def add_sensitivity_parser(sub) -> None:
 def _cmd_sensitivity(args: argparse.Namespace) -> int:
     import vmjax
 
-    from ._simulate import params_from_args
-    from ._sweep import parse_values
+    from .._domains import DOMAINS, ArgumentError, parse_axis
+    from ._simulate import params_from_args, run_kwargs
 
+    # Flags of the run that a sensitivity cannot honour are refused, not ignored.
+    if args.save_every is not None:
+        raise ArgumentError("save_every", args.save_every, "does not apply: the samples are --ts")
+    if args.dtype not in (None, "float64"):
+        raise ArgumentError(
+            "dtype",
+            args.dtype,
+            "must be float64 for a sensitivity: exact derivatives need float64 runs (float32 "
+            "locates the event times to ~1e-5 only)",
+        )
     params = params_from_args(args)
     if args.out is not None:
         check_writable(args.out)
-    wrt = tuple(s.strip() for s in args.wrt.split(","))
-    if any(not s for s in wrt):
-        raise ValueError(f"--wrt {args.wrt!r}: an empty item (a stray comma?)")
-    ts = None if args.ts is None else parse_values("ts", args.ts)
-    tissue, _ = build_tissue(args, params)
+    wrt = None if args.wrt is None else tuple(s.strip() for s in args.wrt.split(","))
+    if wrt is not None and any(not s for s in wrt):
+        raise ArgumentError("wrt", args.wrt, "an empty item (a stray comma?)")
+    ts = None if args.ts is None else parse_axis("ts", args.ts)
+    # The run flags given (a preset's values first), as for `vmjax simulate`; rtol and atol
+    # are the sensitivity's own (tighter by default), the rest go to `simulate`.
+    kw = run_kwargs(args)
+    t_max = kw.pop("t_max", DOMAINS["t_max"].default)
+    relax_kwargs = {k: v for k, v in kw.items() if k not in ("rtol", "atol")}
+    tissue, _ = build_tissue(args, params, relax_kwargs)
     enable_compilation_cache()  # a second run skips most of the compilation
-    kw = {k: getattr(args, k) for k in ("l_min", "l_new", "solver", "dt") if getattr(args, k)}
     sens = vmjax.sensitivity(
-        tissue,
-        params,
-        args.t_max,
-        wrt=wrt,
-        ts=ts,
-        mode=args.mode,
-        fd_check=args.fd_check,
-        t1=args.t1,
-        closure_ratio=args.closure_ratio,
-        open_ratio=args.open_ratio,
-        measure=args.measure,
-        allow_unphysical=args.allow_unphysical,
-        invalid_tissue=args.invalid_tissue,
-        **kw,
+        tissue, params, t_max, wrt=wrt, ts=ts, mode=args.mode, fd_check=args.fd_check, **kw
     )
     summary = sens.summary()
     summary["version"] = vmjax.__version__

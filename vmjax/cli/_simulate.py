@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 
-from ._common import check_writable, domain, finite_float
+from .._domains import RUN_OPTIONS
+from ._common import add_option_flags, check_writable, domain, finite_float, flag
 
 __all__ = [
+    "NETWORK_FLAGS",
+    "RUN_FLAGS",
+    "network_spec",
+    "run_kwargs",
     "add_simulate_parser",
     "add_network_flags",
     "add_model_flags",
@@ -39,52 +43,63 @@ def add_simulate_parser(sub) -> None:
     p.set_defaults(func=_cmd_simulate)
 
 
-def add_network_flags(p) -> None:
-    """The flags that choose the tissue: `--network hex|voronoi|FILE`, sizes, the wound."""
+#: The network flags of `vmjax simulate` (and `fit`, `sensitivity`): `NetworkSpec`'s fields
+#: (`vmjax.sweeps`) with their arguments in `vmjax._domains.DOMAINS`, which define them.
+NETWORK_FLAGS = {
+    "rows": "rows",
+    "cols": "cols",
+    "n_cells": "n_cells",
+    "seed": "seed",
+    "lloyd": "lloyd_iterations",
+    "preferred_area": "preferred_area",
+    "wound_cells": "wound_cells",
+}
+
+
+def add_network_flags(p, names=NETWORK_FLAGS, suppress: bool = False) -> None:
+    """The flags that choose the tissue: `--network hex|voronoi|FILE`, sizes, the wound (from
+    their definitions in `vmjax._domains.DOMAINS`). With `suppress`, a flag not given is
+    absent (a sweep merges it with its preset and file)."""
+    import argparse
+
+    from .._domains import DOMAINS
+
+    omit = argparse.SUPPRESS if suppress else None
     p.add_argument(
         "--network",
-        default="hex",
-        help="'hex' (regular hexagons), 'voronoi' (irregular) or the path of a "
-        "network file written by Tissue.save (default hex)",
+        default=omit if suppress else "hex",
+        help="'hex' (regular hexagons), 'voronoi' (irregular) or the path of a network file "
+        "written by Tissue.save (default hex)",
     )
-    p.add_argument("--rows", type=domain("--rows"), default=15, help="hex rows (15)")
-    p.add_argument("--cols", type=domain("--cols"), default=15, help="hex columns (15)")
-    p.add_argument(
-        "--n-cells", type=domain("--n-cells"), default=225, help="voronoi: number of cells (225)"
-    )
-    p.add_argument("--seed", type=domain("--seed"), default=0, help="voronoi: random seed (0)")
-    p.add_argument(
-        "--lloyd",
-        type=domain("--lloyd", "lloyd_iterations"),
-        default=5,
-        help="voronoi: Lloyd iterations (5)",
-    )
-    p.add_argument(
-        "--preferred-area",
-        choices=("mean", "own"),
-        default="mean",
-        help="voronoi: A0 = mean cell area (default) or each cell's own area",
-    )
-    p.add_argument(
-        "--wound-cells",
-        type=domain("--wound-cells"),
-        default=1,
-        help="N_W, cells removed at the centre (1; 0 for no wound)",
-    )
+    for name, arg in names.items():
+        dom = DOMAINS[arg]
+        fl = flag(arg)
+        text = f"{dom.why} (default {dom.default})"
+        default = omit if suppress else dom.default
+        if dom.kind == "choice":
+            p.add_argument(fl, dest=name, choices=dom.choices, default=default, help=text)
+        else:
+            p.add_argument(fl, dest=name, type=domain(fl, arg), default=default, help=text)
 
 
 def add_model_flags(p) -> None:
-    """The model parameters: `--gamma`, `--p0`, `--lambda-w` or `--lambda-ps`, and the opt-in
-    `--allow-unphysical` for values outside the model's physical range."""
+    """The model parameters: `--gamma`, `--p0`, the wound tension (`--lambda-w` or
+    `--lambda-ps`, or a profile: `add_tension_flags`), and the opt-in `--allow-unphysical` for
+    values outside the model's physical range."""
+    from .._domains import DOMAINS
+
     p.add_argument(
-        "--gamma", type=domain("--gamma"), default=1.429, help="perimeter stiffness gamma (1.429)"
+        "--gamma",
+        type=domain("--gamma"),
+        default=DOMAINS["gamma"].default,
+        help=f"perimeter stiffness gamma ({DOMAINS['gamma'].default})",
     )
     p.add_argument("--p0", type=domain("--p0"), default=3.5, help="target shape index p0 (3.5)")
     p.add_argument(
         "--lambda-w",
         type=domain("--lambda-w"),
         default=None,
-        help="wound line tension lambda_W (0.5)",
+        help="constant wound line tension lambda_W (0.5)",
     )
     p.add_argument(
         "--lambda-ps",
@@ -92,6 +107,7 @@ def add_model_flags(p) -> None:
         default=None,
         help="purse-string tension instead: lambda_W = lambda_ps + gamma p0",
     )
+    add_tension_flags(p)
     p.add_argument(
         "--allow-unphysical",
         action="store_true",
@@ -99,49 +115,116 @@ def add_model_flags(p) -> None:
     )
 
 
+#: The parameters of a ramped wound tension (`vmjax.Ramp`), each a flag.
+RAMP_FLAGS = ("lambda_0", "lambda_1", "t_on", "t_ramp")
+
+
+def add_tension_flags(p, axes: bool = False) -> None:
+    """`--tension constant|ramp|piecewise`, a ramp's `--lambda-0 --lambda-1 --t-on --t-ramp`
+    and a piecewise profile's `--lambda-knots t1:v1,t2:v2,...` (`docs/model.md`). With `axes`
+    (`vmjax sweep`) each ramp flag takes grid values (`a:b:s`, `a,b,c`) and a flag not given is
+    absent."""
+    import argparse
+
+    from .._domains import DOMAINS
+
+    omit = argparse.SUPPRESS if axes else None
+    p.add_argument(
+        "--tension",
+        choices=("constant", "ramp", "piecewise"),
+        default=omit,
+        help="the wound tension: constant (--lambda-w; default), ramp (--lambda-0 --lambda-1 "
+        "--t-on --t-ramp: lambda_0 + (lambda_1 - lambda_0)(1 + tanh((t - t_on)/t_ramp))/2) or "
+        "piecewise (--lambda-knots)",
+    )
+    for name in RAMP_FLAGS:
+        fl = flag(name)
+        kind = "values" if axes else "value"
+        p.add_argument(
+            fl,
+            dest=name,
+            type=str if axes else domain(fl, name),
+            default=omit,
+            help=f"--tension ramp: {DOMAINS[name].why} ({kind})",
+        )
+    p.add_argument(
+        "--lambda-knots",
+        default=omit,
+        metavar="T:V,...",
+        help="--tension piecewise: the tension V at times T (tau_mu), linear between, e.g. "
+        "'0:0.1,2:0.1,4:3'",
+    )
+
+
+def parse_knots(spec: str):
+    """The `vmjax.PiecewiseLinear` of `--lambda-knots "t1:v1,t2:v2,..."`.
+
+    **Raises:** `vmjax.ArgumentError` naming `--lambda-knots` for a malformed list.
+    """
+    from .._domains import ArgumentError
+    from ..physics import PiecewiseLinear
+
+    times, values = [], []
+    for item in str(spec).split(","):
+        parts = item.split(":")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            t, v = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ArgumentError(
+                "lambda_knots", spec, f"{item.strip()!r} is not TIME:VALUE (e.g. '0:0.1,2:3')"
+            ) from None
+        times.append(t)
+        values.append(v)
+    try:
+        return PiecewiseLinear(times, values)
+    except ArgumentError as e:
+        raise ArgumentError("lambda_knots", spec, f"{e.argument}: {e.allowed}") from None
+
+
+def tension_from_args(args, lambda_w=None):
+    """The wound tension of the tension flags: `lambda_w` (a number) for `--tension constant`,
+    a `vmjax.Ramp` or a `vmjax.PiecewiseLinear`.
+
+    **Raises:** `vmjax.ArgumentError` for a missing or inapplicable flag.
+    """
+    from .._domains import ArgumentError
+    from ..physics import Ramp
+
+    kind = getattr(args, "tension", None) or "constant"
+    given = [n for n in RAMP_FLAGS if getattr(args, n, None) is not None]
+    knots = getattr(args, "lambda_knots", None)
+    if kind != "ramp" and given:
+        raise ArgumentError(given[0], getattr(args, given[0]), "applies to --tension ramp only")
+    if kind != "piecewise" and knots is not None:
+        raise ArgumentError("lambda_knots", knots, "applies to --tension piecewise only")
+    if kind == "constant":
+        return lambda_w
+    if getattr(args, "lambda_w", None) is not None or getattr(args, "lambda_ps", None) is not None:
+        which = "lambda_w" if getattr(args, "lambda_w", None) is not None else "lambda_ps"
+        raise ArgumentError(
+            which, getattr(args, which), f"is the constant tension: not with --tension {kind}"
+        )
+    if kind == "piecewise":
+        if knots is None:
+            raise ArgumentError("tension", "piecewise", "needs --lambda-knots T:V,T:V,...")
+        return parse_knots(knots)
+    missing = [flag(n) for n in RAMP_FLAGS if n not in given]
+    if missing:
+        raise ArgumentError("tension", "ramp", f"needs {', '.join(missing)}")
+    return Ramp(*(getattr(args, n) for n in RAMP_FLAGS))
+
+
+#: The run options `vmjax simulate` offers as flags (all of `RUN_OPTIONS` but
+#: `allow_unphysical`, which is among the model flags).
+RUN_FLAGS = tuple(name for name in RUN_OPTIONS if name != "allow_unphysical")
+
+
 def add_run_flags(p) -> None:
-    """The options of a run: time, T1s and their lengths, solver, outcome rules, precision."""
-    p.add_argument(
-        "--t-max", type=domain("--t-max"), default=10.0, help="final time in tau_mu (10)"
-    )
-    t1 = p.add_mutually_exclusive_group()
-    t1.add_argument(
-        "--t1",
-        dest="t1",
-        action="store_true",
-        default=True,
-        help="perform T1 transitions (default)",
-    )
-    t1.add_argument("--no-t1", dest="t1", action="store_false", help="switch T1s off")
-    p.add_argument(
-        "--l-min", type=domain("--l-min"), default=None, help="T1 threshold length (0.0282)"
-    )
-    p.add_argument(
-        "--l-new",
-        type=domain("--l-new"),
-        default=None,
-        help="length of the new edge after a T1 (0.0489)",
-    )
-    p.add_argument(
-        "--solver",
-        choices=("bosh3", "tsit5", "euler"),
-        default=None,
-        help="integrator (bosh3: adaptive, default; euler: fixed step --dt)",
-    )
-    p.add_argument("--rtol", type=domain("--rtol"), default=None, help="(1e-5; float32 1e-4)")
-    p.add_argument("--atol", type=domain("--atol"), default=None, help="(1e-7; float32 1e-6)")
-    p.add_argument(
-        "--dt",
-        type=domain("--dt"),
-        default=None,
-        help="Euler step (0.01; reference preset 0.05)",
-    )
-    p.add_argument(
-        "--save-every",
-        type=domain("--save-every"),
-        default=0.1,
-        help="spacing of the recorded series in tau_mu (0.1)",
-    )
+    """The options of a run (`RUN_FLAGS`, made from their definitions in
+    `vmjax._domains.DOMAINS`), the relaxation before wounding and the reference preset."""
+    add_option_flags(p, RUN_FLAGS, "simulate")
     p.add_argument(
         "--relax-time",
         type=domain("--relax-time", "t_relax"),
@@ -155,72 +238,60 @@ def add_run_flags(p) -> None:
         help="'reference': the authors' protocol (Euler dt=0.05, 2.5 relaxation of the intact "
         "tissue, A0 = own area for voronoi)",
     )
-    p.add_argument("--closure-ratio", type=domain("--closure-ratio"), default=1 / 64)
-    p.add_argument("--open-ratio", type=domain("--open-ratio"), default=2.0)
-    p.add_argument(
-        "--measure",
-        choices=("area", "perimeter"),
-        default="area",
-        help="wound measure of the outcome rules (area)",
-    )
-    p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    p.add_argument(
-        "--invalid-tissue",
-        choices=("fail", "continue", "ignore"),
-        default="fail",
-        help="when a cell folds: fail the run (default), continue (the status says so), or "
-        "ignore (no watch)",
+
+
+def run_kwargs(args) -> dict:
+    """The `simulate` keyword arguments of the run flags given (a preset's values first, the
+    flags given over them; the rest take the API's defaults)."""
+    import vmjax
+
+    kwargs = dict(vmjax.REFERENCE) if getattr(args, "preset", None) == "reference" else {}
+    for name in RUN_FLAGS:
+        v = getattr(args, name, None)
+        if v is not None:
+            kwargs[name] = v
+    kwargs["allow_unphysical"] = bool(getattr(args, "allow_unphysical", False))
+    return kwargs
+
+
+def network_spec(args):
+    """The `vmjax.sweeps.NetworkSpec` of the network flags (and the reference preset)."""
+    from ..sweeps import NetworkSpec
+
+    reference = getattr(args, "preset", None) == "reference"
+    relax_time = getattr(args, "relax_time", None)
+    if relax_time is None:
+        relax_time = 2.5 if reference else 0.0
+    return NetworkSpec(
+        network=args.network,
+        rows=args.rows,
+        cols=args.cols,
+        n_cells=args.n_cells,
+        seed=args.seed,
+        lloyd=args.lloyd,
+        preferred_area="own" if reference else args.preferred_area,
+        wound_cells=args.wound_cells,
+        relax_time=relax_time,
     )
 
 
 def build_tissue(args, params=None, relax_kwargs=None):
     """The wounded tissue of the network flags (`add_network_flags`): generated or read, relaxed
-    intact for `relax_time` when asked (the reference protocol), then wounded.
+    intact for the relaxation time when asked (the reference protocol), then wounded
+    (`vmjax.sweeps.build_networks`, the one network builder).
 
     **Returns:** `(tissue, relax_time)`.
     """
     import vmjax
 
-    relax_time = getattr(args, "relax_time", None)
-    if relax_time is None:
-        relax_time = 2.5 if getattr(args, "preset", None) == "reference" else 0.0
-    if args.network == "hex":
-        tissue = vmjax.hexagonal_tissue(args.rows, args.cols)
-    elif args.network == "voronoi":
-        pa = "own" if getattr(args, "preset", None) == "reference" else args.preferred_area
-        tissue = vmjax.voronoi_tissue(
-            args.n_cells, args.seed, lloyd_iterations=args.lloyd, preferred_area=pa
-        )
-    elif os.path.exists(args.network) or os.sep in args.network or args.network.endswith(".json"):
-        tissue = vmjax.load_tissue(args.network)
-    else:
-        raise ValueError(
-            f"--network {args.network!r}: unknown network; use 'hex', 'voronoi' or the path "
-            "of a network file"
-        )
-    if args.wound_cells and tissue.has_wound:
-        raise ValueError(
-            f"--network {args.network}: the network file already has a wound; pass "
-            "--wound-cells 0 to simulate it as it is"
-        )
-    if tissue.has_wound and relax_time > 0:
-        why = "--preset reference relaxes" if args.relax_time is None else "--relax-time relaxes"
-        raise ValueError(
-            f"--network {args.network}: {why} the intact tissue before wounding, and this file "
-            "is already wounded: give an intact network with --wound-cells N, or --relax-time 0 "
-            "to run the wounded file as it is"
-        )
-    if args.wound_cells >= tissue.n_cells:
-        raise ValueError(
-            f"--wound-cells {args.wound_cells}: the network has only {tissue.n_cells} cells"
-        )
-    if relax_time > 0:
-        tissue = vmjax.relax(
-            tissue, vmjax.Params(params.gamma, params.p0, 0.0), relax_time, **(relax_kwargs or {})
-        )
-    if args.wound_cells:
-        tissue = vmjax.make_wound(tissue, args.wound_cells)
-    return tissue, relax_time
+    from ..sweeps import build_networks
+
+    spec = network_spec(args)
+    relax_params = None
+    if params is not None:
+        relax_params = vmjax.Params(params.gamma, params.p0, 0.0, params.k)
+    (named,) = build_networks(spec, relax_params, relax_kwargs)
+    return named.tissue, spec.relax_time
 
 
 def params_from_args(args):
@@ -231,7 +302,9 @@ def params_from_args(args):
     from .._domains import ArgumentError, check, check_params
 
     if args.lambda_w is not None and args.lambda_ps is not None:
-        raise ValueError("give either --lambda-w or --lambda-ps, not both")
+        raise ArgumentError(
+            "lambda_ps", args.lambda_ps, "give either --lambda-w or --lambda-ps, not both"
+        )
     if args.lambda_ps is not None:
         params = vmjax.Params.from_purse_string(args.gamma, args.p0, args.lambda_ps)
         try:
@@ -246,7 +319,8 @@ def params_from_args(args):
             ) from None
     else:
         lw = 0.5 if args.lambda_w is None else args.lambda_w
-        params = vmjax.Params(gamma=args.gamma, p0=args.p0, lambda_w=lw)
+        lam = tension_from_args(args, lw)
+        params = vmjax.Params(gamma=args.gamma, p0=args.p0, lambda_w=lam)
     check_params(params, args.allow_unphysical)
     return params
 
@@ -257,43 +331,13 @@ def _cmd_simulate(args) -> int:
     params = params_from_args(args)
     if args.out is not None:
         check_writable(args.out)
-    # The preset supplies defaults; explicit flags override it.
-    kwargs = dict(vmjax.REFERENCE) if args.preset == "reference" else {}
-    for key in ("l_min", "l_new", "solver", "dt"):
-        v = getattr(args, key)
-        if v is not None:
-            kwargs[key] = v
-    kwargs.update(
-        closure_ratio=args.closure_ratio,
-        open_ratio=args.open_ratio,
-        measure=args.measure,
-        allow_unphysical=args.allow_unphysical,
-        invalid_tissue=args.invalid_tissue,
-    )
-    # The relaxation before wounding uses the run's own integrator, T1 setting and precision.
-    relax_kwargs = {k: kwargs[k] for k in ("solver", "dt", "l_min", "l_new") if k in kwargs}
-    relax_kwargs.update(
-        t1=args.t1,
-        rtol=args.rtol,
-        atol=args.atol,
-        dtype=args.dtype,
-        allow_unphysical=args.allow_unphysical,
-        invalid_tissue=args.invalid_tissue,
-    )
+    kwargs = run_kwargs(args)
+    # The relaxation before wounding uses the run's own integrator, T1 setting, precision and
+    # fold rule.
+    relax_kwargs = {k: v for k, v in kwargs.items() if k not in ("t_max", "save_every")}
     tissue, relax_time = build_tissue(args, params, relax_kwargs)
-    result = vmjax.simulate(
-        tissue,
-        params,
-        args.t_max,
-        t1=args.t1,
-        rtol=args.rtol,
-        atol=args.atol,
-        save_every=args.save_every,
-        dtype=args.dtype,
-        progress=args.progress,
-        **kwargs,
-    )
-    protocol = dict(relax_time=relax_time, preset=args.preset, network=args.network)
+    result = vmjax.simulate(tissue, params, progress=args.progress, **kwargs)
+    protocol = dict(network_spec(args).as_dict(), preset=args.preset)
     if args.out is not None:
         from ._outputs import write_result
 

@@ -1,8 +1,10 @@
 """The `vmjax theory` command: mean-field thresholds, regimes, closure times and figures.
 
 `add_theory_parser(subparsers)` adds the command to the `vmjax` parser. Every leaf parser sets
-`func`, a callable `(args) -> int`; bad input raises `ValueError` (the entry point turns it into
-one line on stderr and exit code 2).
+`func`, a callable `(args) -> int`; bad input raises `vmjax.InputError` naming the option (the
+entry point turns it into one line on stderr and exit code 2). The command line takes a constant
+wound tension only; a profile lambda_W(t) is for Python (`vmjax.theory.closure_time(p0,
+vmjax.Ramp(...))`, `docs/theory.md`).
 """
 
 import argparse
@@ -13,6 +15,7 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+from .._domains import ArgumentError, InputError
 from ._common import domain
 
 _NULL_NOTE = "null where there is none"
@@ -39,19 +42,23 @@ _OPTION_NAMES = {
 def _option_names(message: str) -> str:
     for name, option in _OPTION_NAMES.items():
         message = re.sub(rf"`{name}`", option, message)
-        message = re.sub(rf"(?<![\w-]){name}=", f"{option}=", message)
+        message = re.sub(rf"(?<![\w-]){name}( ?)=", rf"{option}\1=", message)
     return message
 
 
 def _cli_errors(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """Re-raise a ValueError with the command-line option names in place of argument names."""
+    """Re-raise bad input (`vmjax.InputError`) with the options' names in place of the API's
+    argument names; anything else is a defect and passes unchanged."""
 
     @functools.wraps(func)
     def wrapper(args: argparse.Namespace) -> int:
         try:
             return func(args)
-        except ValueError as e:
-            raise ValueError(_option_names(str(e))) from None
+        except ArgumentError as e:
+            message = e.message(_OPTION_NAMES.get(e.argument, e.argument))
+            raise InputError(_option_names(message)) from None
+        except InputError as e:
+            raise InputError(_option_names(str(e))) from None
 
     return wrapper
 
@@ -81,22 +88,20 @@ def _emit(args: argparse.Namespace, title: str, rows: list[tuple[str, Any, str]]
 
 
 def _model(args: argparse.Namespace, *, n_wound: bool = True) -> dict[str, Any]:
-    """The model keyword arguments of the theory functions, from the parsed options."""
+    """The model keyword arguments of the theory functions, from the parsed options; an option
+    not given takes the theory's default (`vmjax.theory`'s one table of them)."""
     from .. import theory
+    from ..theory._model import make_model
 
     if args.rho is not None:
         rho = args.rho
     else:
         rho = float(theory.regular_polygon_rho(6 if args.polygon is None else args.polygon))
-    params: dict[str, Any] = dict(
-        gamma=args.gamma,
-        n_cells=args.n_cells,
-        rho=rho,
-        rho_w=rho if args.rho_w is None else args.rho_w,
-    )
+    given = dict(gamma=args.gamma, n_cells=args.n_cells, rho=rho, rho_w=args.rho_w)
     if n_wound:
-        params["n_wound"] = args.wound_cells
-    return params
+        given["n_wound"] = args.wound_cells
+    model = make_model({k: v for k, v in given.items() if v is not None})
+    return {k: float(v) for k, v in model.kwargs().items() if n_wound or k != "n_wound"}
 
 
 def _describe(params: dict[str, Any], **extra: Any) -> str:
@@ -176,12 +181,13 @@ def _closure_time(args: argparse.Namespace) -> int:
 
     params = _model(args)
     lam = _lambda_w(args, params)
-    if not (math.isfinite(args.phi_w) and args.phi_w > 0):
-        raise ValueError(f"--phi-w must be a positive number, got {args.phi_w!r}")
     tau = float(theory.closure_time(args.p0, lam, throw=False, **params))
     if math.isnan(tau):
-        raise ValueError(
-            "the mean-field closure-time ODE solve did not finish (too close to a threshold?)"
+        raise ArgumentError(
+            "lambda_w",
+            lam,
+            "the mean-field closure-time ODE solve did not finish",
+            "too close to a threshold? move --lambda-w or --p0 away from it",
         )
     tau_cf = float(theory.closure_time_closed_form(args.p0, lam, **params))
     t = float(theory.dimensional_time(tau, phi_w=args.phi_w))
@@ -197,11 +203,11 @@ def _closure_time(args: argparse.Namespace) -> int:
 
 
 def _diagram(args: argparse.Namespace) -> int:
-    from .. import theory
+    from ..analysis import meanfield_regimes_figure
 
     params = _model(args, n_wound=False)
     lambda_range = None if args.lambda_max is None else (0.0, args.lambda_max)
-    fig = theory.regime_diagram_figure(
+    fig = meanfield_regimes_figure(
         args.wound_cells,
         p0_range=(args.p0_min, args.p0_max),
         lambda_range=lambda_range,
@@ -217,10 +223,10 @@ def _diagram(args: argparse.Namespace) -> int:
 
 
 def _energy(args: argparse.Namespace) -> int:
-    from .. import theory
+    from ..analysis import meanfield_energy_figure
 
     params = _model(args)
-    fig = theory.energy_figure(
+    fig = meanfield_energy_figure(
         p0_values=args.p0,
         lambda_w_values=args.lambda_w,
         x_range=(0.0, args.x_max),
@@ -243,15 +249,10 @@ def _energy(args: argparse.Namespace) -> int:
 def _model_parent(*, wound_cells: bool) -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     group = parent.add_argument_group("model")
+    # No defaults here: an option not given takes the theory's own (`vmjax.theory`).
+    group.add_argument("--gamma", type=float, help="perimeter stiffness gamma (default 1.429)")
     group.add_argument(
-        "--gamma", type=float, default=1.429, help="perimeter stiffness gamma (default 1.429)"
-    )
-    group.add_argument(
-        "--n-cells",
-        type=domain("--n-cells"),
-        default=225,
-        metavar="NC",
-        help="cells N_C (default 225)",
+        "--n-cells", type=domain("--n-cells"), metavar="NC", help="cells N_C (default 225)"
     )
     if wound_cells:
         group.add_argument(
@@ -279,7 +280,13 @@ def _model_parent(*, wound_cells: bool) -> argparse.ArgumentParser:
 
 def _lambda_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--lambda-w", type=float, metavar="L", help="wound tension lambda_W")
+    group.add_argument(
+        "--lambda-w",
+        type=float,
+        metavar="L",
+        help="wound tension lambda_W, a constant (a profile lambda_W(t) is for Python: "
+        "vmjax.theory.closure_time(p0, vmjax.Ramp(...)))",
+    )
     group.add_argument(
         "--lambda-ps",
         type=float,
@@ -305,7 +312,7 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
 
     Sub-commands: `thresholds`, `regime`, `closure-time`, `diagram`, `energy`. Each leaf
     parser sets `func`, a callable `(args) -> int` that prints its result (one JSON object with
-    `--json`, a table otherwise) and raises `ValueError` for bad input.
+    `--json`, a table otherwise) and raises `vmjax.InputError` for bad input.
 
     **Arguments:**
 
@@ -318,7 +325,8 @@ def add_theory_parser(subparsers: Any) -> argparse.ArgumentParser:
     theory = subparsers.add_parser(
         "theory",
         help="mean-field theory: thresholds, regimes, closure times, figures",
-        description="Mean-field theory of wound healing (the paper's Sec. 2B).",
+        description="Mean-field theory of wound healing (the paper's Sec. 2B), with a constant "
+        "wound tension (profiles lambda_W(t): vmjax.theory from Python).",
     )
     sub = theory.add_subparsers(dest="theory_command", metavar="COMMAND", required=True)
     single = _model_parent(wound_cells=True)

@@ -7,6 +7,8 @@
   defaults (`default_solver`, `default_tolerances`, `make_solver`) and the reference protocol
   (`REFERENCE`, `L_MIN_REFERENCE`, `L_NEW_REFERENCE`);
 - the jitted pieces: `vector_field`, `observables`, `SegmentConfig`, `segment_impl`;
+- Euler's accuracy watch (`WatchedEuler`, `WATCH_TOL`, `MAX_REFINEMENTS`, `watch_exceeded`):
+  a run whose step is too coarse for its dynamics starts again with half the step;
 - `replay` -> `ReplayResult`: a recorded run re-integrated as one pure JAX function, for
   gradients.
 
@@ -20,6 +22,8 @@ from ._options import RunOptions as RunOptions
 from ._options import default_solver as default_solver
 from ._options import default_tolerances as default_tolerances
 from ._options import make_solver as make_solver
+from ._options import run_option_defaults as run_option_defaults
+from ._options import with_run_options as with_run_options
 from ._outcome import OUTCOMES as OUTCOMES
 from ._outcome import OutcomeState as OutcomeState
 from ._outcome import after_segment as after_segment
@@ -36,3 +40,7 @@ from ._segment import segment_impl as segment_impl
 from ._segment import vector_field as vector_field
 from ._simulate import relax as relax
 from ._simulate import simulate as simulate
+from ._watch import MAX_REFINEMENTS as MAX_REFINEMENTS
+from ._watch import WATCH_TOL as WATCH_TOL
+from ._watch import WatchedEuler as WatchedEuler
+from ._watch import watch_exceeded as watch_exceeded

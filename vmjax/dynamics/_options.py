@@ -1,36 +1,46 @@
 """The options of a run, validated once and shared by `simulate` and `sweep`; solver defaults.
 
-`RunOptions.create` checks every option and builds the solver; `simulate` and `vmjax.sweep`
-both take their keyword arguments through it, so a value means the same thing, and is rejected
-for the same reason, in both.
+Every option of a run is defined once, in `vmjax._domains.DOMAINS` (its name, default, domain
+and one line of documentation; `RUN_OPTIONS` lists them). From that table come `RunOptions`
+(`RunOptions.create` checks every option and builds the solver), the keyword arguments of
+`simulate` and `vmjax.sweep` (their signatures and docstrings, by `with_run_options`), the
+command lines' run flags and the table of `docs/simulate.md`: a value means the same thing, and
+is rejected for the same reason, everywhere.
 """
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 import types
-from typing import Any, Literal
+from typing import Any
 
 import diffrax
 import equinox as eqx
 import numpy as np
 
-from .._domains import ArgumentError, check
+from .._domains import (
+    DOMAINS,
+    L_MIN_REFERENCE,
+    L_NEW_REFERENCE,
+    RUN_OPTIONS,
+    ArgumentError,
+    check,
+)
 
 __all__ = [
     "L_MIN_REFERENCE",
     "L_NEW_REFERENCE",
     "REFERENCE",
+    "RUN_OPTIONS",
     "RunOptions",
     "default_solver",
     "default_tolerances",
     "make_solver",
+    "run_option_defaults",
+    "with_run_options",
 ]
-
-#: Reference-protocol T1 threshold: 0.05 r0 with r0 = sqrt(A0 / pi) (`docs/model.md` section 7).
-L_MIN_REFERENCE = 0.05 / math.sqrt(math.pi)
-#: Reference-protocol new-edge length: sqrt(3) times the threshold.
-L_NEW_REFERENCE = math.sqrt(3.0) * L_MIN_REFERENCE
 
 #: The reference implementation's protocol (`docs/model.md` section 7) as `simulate` keyword
 #: arguments (read-only); the 2.5 tau_mu relaxation before wounding is applied by
@@ -46,6 +56,55 @@ REFERENCE = types.MappingProxyType(
         measure="area",
     )
 )
+
+
+def run_option_defaults(context: str = "simulate") -> dict[str, Any]:
+    """`{name: default}` of every run option (`RUN_OPTIONS`) in `context` (`"simulate"` or
+    `"sweep"`), from `vmjax._domains.DOMAINS`."""
+    return {name: DOMAINS[name].default_for(context) for name in RUN_OPTIONS}
+
+
+def options_doc(context: str = "simulate", skip=()) -> str:
+    """The run options as a docstring list (`- name (default): why`), from the table."""
+    lines = []
+    for name, default in run_option_defaults(context).items():
+        if name in skip:
+            continue
+        shown = f"{default:g}" if isinstance(default, float) else repr(default)
+        lines.append(f"- `{name}` (default {shown}): {DOMAINS[name].why}.")
+    return "\n    ".join(lines)
+
+
+def with_run_options(context: str):
+    """Decorate `fn(..., **options)` so that its signature and docstring list every run option
+    (`RUN_OPTIONS`) with its default in `context`, and an unknown keyword is a `TypeError` as
+    for any Python function. The options reach `fn` in `**options` (only those given); the
+    docstring's `{run_options}` is replaced by their list."""
+
+    def wrap(fn):
+        sig = inspect.signature(fn)
+        own = [p for p in sig.parameters.values() if p.kind != inspect.Parameter.VAR_KEYWORD]
+        names = {p.name for p in own}
+        extra = [
+            inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d)
+            for n, d in run_option_defaults(context).items()
+            if n not in names
+        ]
+        allowed = {p.name for p in extra}
+
+        @functools.wraps(fn)
+        def inner(*args, **kwargs):
+            for k in kwargs:
+                if k not in names and k not in allowed:
+                    raise TypeError(f"{fn.__name__}() got an unexpected keyword argument {k!r}")
+            return fn(*args, **kwargs)
+
+        inner.__signature__ = sig.replace(parameters=own + extra)
+        if fn.__doc__:
+            inner.__doc__ = fn.__doc__.replace("{run_options}", options_doc(context, names))
+        return inner
+
+    return wrap
 
 
 def default_solver(rtol: float = 1e-5, atol: float = 1e-7):
@@ -85,122 +144,83 @@ def make_solver(solver, rtol, atol):
         if isinstance(solver, diffrax.Euler):
             return solver, diffrax.ConstantStepSize()
         return solver, diffrax.PIDController(rtol=rtol, atol=atol)
-    raise ValueError(
-        f"unknown solver {solver!r}: use 'bosh3' (default), 'tsit5', 'euler', a diffrax solver "
-        "or a (solver, step-size controller) pair"
+    raise ArgumentError(
+        "solver",
+        solver,
+        "must be 'bosh3' (default), 'tsit5', 'euler', a diffrax solver or a (solver, step-size "
+        "controller) pair",
     )
 
 
 class RunOptions(eqx.Module):
     """The validated options of a run (`simulate`) or of every run of a sweep.
 
-    Build with `RunOptions.create`, which checks each value; the fields are then plain,
-    trusted values. **Fields:** `t_max`, `t1`, `l_min`, `l_new`, `solver` and `controller` (the
-    diffrax pair), `rtol`, `atol`, `dt` (the fixed step; `None` for adaptive solvers),
-    `save_every`, `closure_ratio`, `open_ratio`, `measure`, `max_steps`, `dtype`,
-    `allow_unphysical` (parameters outside the model's physical range are accepted) and
-    `invalid_tissue` (when a cell folds: `"fail"`, `"continue"`, or `"ignore"`, which does
-    not watch); see `vmjax.simulate` for their meaning and defaults.
+    Build with `RunOptions.create`, which checks each value against its definition in
+    `vmjax._domains.DOMAINS`; the options are then plain, trusted values, read as attributes
+    (`opts.t_max`, `opts.l_min`, ...: every name of `RUN_OPTIONS`), with `solver` and
+    `controller` the diffrax pair built from the `solver`, `rtol`, `atol` options, `rtol` and
+    `atol` the tolerances in use and `dt` the fixed step (`None` for adaptive solvers). See
+    `vmjax.simulate` for their meaning and defaults.
     """
 
-    t_max: float
-    t1: bool
-    l_min: float
-    l_new: float
+    values: dict
     solver: diffrax.AbstractSolver
     controller: diffrax.AbstractStepSizeController
-    rtol: float
-    atol: float
-    dt: float | None
-    save_every: float
-    closure_ratio: float
-    open_ratio: float
-    measure: str
-    max_steps: int
-    dtype: str
-    allow_unphysical: bool = False
-    invalid_tissue: str = "fail"
+
+    def __getattr__(self, name: str):
+        # Only reached for names that are not fields: the options' values.
+        try:
+            values = object.__getattribute__(self, "values")
+        except AttributeError:
+            raise AttributeError(name) from None
+        if name in values:
+            return values[name]
+        raise AttributeError(f"RunOptions has no option {name!r}")
 
     @classmethod
     def create(
-        cls,
-        t_max: float,
-        *,
-        t1: bool = True,
-        l_min: float = L_MIN_REFERENCE,
-        l_new: float = L_NEW_REFERENCE,
-        solver: Any = None,
-        rtol: float | None = None,
-        atol: float | None = None,
-        dt: float = 0.01,
-        save_every: float = 0.1,
-        closure_ratio: float = 1.0 / 64.0,
-        open_ratio: float = 2.0,
-        measure: Literal["area", "perimeter"] = "area",
-        max_steps: int = 200_000,
-        dtype: Literal["float64", "float32"] = "float64",
-        allow_unphysical: bool = False,
-        invalid_tissue: Literal["fail", "continue", "ignore"] = "fail",
-        any_t1: bool | None = None,
+        cls, context: str = "simulate", *, any_t1: bool | None = None, **options
     ) -> RunOptions:
-        """Check every option and build the solver.
+        """Check every option (the given ones; the others take their defaults in `context`,
+        `"simulate"` or `"sweep"`) and build the solver.
 
         `any_t1` says whether some run will perform T1s (a sweep's grid may switch them per
-        run); by default `t1`.
+        run); by default the `t1` option.
 
         **Raises:** `vmjax.ArgumentError` (a `ValueError`) naming the first option outside its
-        domain (`vmjax._domains.DOMAINS`, listed in `docs/simulate.md`).
+        domain (`vmjax._domains.DOMAINS`, listed in `docs/simulate.md`); `TypeError` for an
+        unknown option.
         """
-        t_max = check("t_max", t_max)
-        l_min = check("l_min", l_min)
-        l_new = check("l_new", l_new)
-        if (t1 if any_t1 is None else any_t1) and l_new <= l_min:
+        unknown = set(options) - set(RUN_OPTIONS)
+        if unknown:
+            raise TypeError(f"unknown run option(s) {sorted(unknown)}; known: {RUN_OPTIONS}")
+        # `None` stands for the default (as the command lines pass options not given).
+        v = run_option_defaults(context)
+        v.update({k: x for k, x in options.items() if x is not None})
+        solver = v["solver"]
+        for name in RUN_OPTIONS:
+            if name == "solver" and not isinstance(solver, str):
+                continue  # a diffrax solver or a (solver, controller) pair
+            v[name] = check(name, v[name])
+        if (v["t1"] if any_t1 is None else any_t1) and v["l_new"] <= v["l_min"]:
             raise ArgumentError(
-                "l_new", l_new, f"must exceed l_min = {l_min:g}, or T1s would repeat at once"
+                "l_new",
+                v["l_new"],
+                f"must exceed l_min = {v['l_min']:g}, or T1s would repeat at once",
             )
-        closure_ratio = check("closure_ratio", closure_ratio)
-        open_ratio = check("open_ratio", open_ratio)
-        measure = check("measure", measure)
-        dtype = check("dtype", dtype)
-        save_every = check("save_every", save_every)
-        max_steps = check("max_steps", max_steps)
-        if isinstance(solver, str):
-            solver = check("solver", solver)
-        rtol = None if rtol is None else check("rtol", rtol)
-        atol = None if atol is None else check("atol", atol)
-        rtol, atol = default_tolerances(dtype, rtol, atol)
-        if dtype == "float32" and rtol < 1e-6:
+        v["rtol"], v["atol"] = default_tolerances(v["dtype"], v["rtol"], v["atol"])
+        if v["dtype"] == "float32" and v["rtol"] < 1e-6:
             raise ArgumentError(
-                "rtol", rtol, "must be >= 1e-6 in float32 (its resolution is 1.2e-7)"
+                "rtol", v["rtol"], "must be >= 1e-6 in float32 (its resolution is 1.2e-7)"
             )
-        solver_obj, controller = make_solver(solver, rtol, atol)
-        fixed_step = isinstance(controller, diffrax.ConstantStepSize)
-        dt = check("dt", dt) if fixed_step else None
-        if dt is not None and dt > t_max:
-            raise ArgumentError("dt", dt, f"must be <= t_max = {t_max:g}")
-        if invalid_tissue not in ("fail", "continue", "ignore"):
-            raise ArgumentError(
-                "invalid_tissue", invalid_tissue, "must be 'fail', 'continue' or 'ignore'"
-            )
-        return cls(
-            t_max=t_max,
-            t1=bool(t1),
-            l_min=l_min,
-            l_new=l_new,
-            solver=solver_obj,
-            controller=controller,
-            rtol=rtol,
-            atol=atol,
-            dt=dt,
-            save_every=save_every,
-            closure_ratio=closure_ratio,
-            open_ratio=open_ratio,
-            measure=measure,
-            max_steps=max_steps,
-            dtype=dtype,
-            allow_unphysical=bool(allow_unphysical),
-            invalid_tissue=invalid_tissue,
-        )
+        solver_obj, controller = make_solver(v["solver"], v["rtol"], v["atol"])
+        if isinstance(controller, diffrax.ConstantStepSize):
+            if v["dt"] > v["t_max"]:
+                raise ArgumentError("dt", v["dt"], f"must be <= t_max = {v['t_max']:g}")
+        else:
+            v["dt"] = None
+        v["solver"] = solver if isinstance(solver, str) else type(solver_obj).__name__.lower()
+        return cls(values=v, solver=solver_obj, controller=controller)
 
     @property
     def watch_folds(self) -> bool:
@@ -234,17 +254,22 @@ class RunOptions(eqx.Module):
         """The record times `0, save_every, ... <= t_max`, refusing more than `limit` of them."""
         n = int(math.floor(self.t_max / self.save_every + 1e-9))
         if n > limit:
-            raise ValueError(
-                f"save_every = {self.save_every} gives {n} records per run; use a coarser grid"
+            raise ArgumentError(
+                "save_every", self.save_every, f"gives {n} records per run; use a coarser grid"
             )
         return np.arange(n + 1) * self.save_every
 
-    def solver_config(self) -> dict:
-        """The JSON-able description of the integrator (`config` of results and files)."""
-        return dict(
+    def config(self) -> dict:
+        """The JSON-able record of every option (`config` of results and files): the run
+        options, with the integrator by class name and the tolerances or step actually used
+        (`None` where they do not apply)."""
+        out = {name: self.values[name] for name in RUN_OPTIONS}
+        fixed = self.fixed_step
+        out.update(
             solver=type(self.solver).__name__,
             controller=type(self.controller).__name__,
-            rtol=None if self.fixed_step else self.rtol,
-            atol=None if self.fixed_step else self.atol,
+            rtol=None if fixed else self.rtol,
+            atol=None if fixed else self.atol,
             dt=self.dt,
         )
+        return out

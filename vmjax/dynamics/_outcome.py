@@ -3,21 +3,30 @@
 After each segment the host acts on the condition that stopped it (`after_segment`): closure,
 opening, or the T1s and collapse due. At the end, `final_outcome` classifies the run: *closed*,
 *open*, *partial* or, for a tissue without a wound, *none* (there is nothing to heal).
+
+With a wound tension that builds up in time (`vmjax.Ramp`, ...), the open stop is armed only
+once the tension has settled (`t_settled`): a wound that recoils open while its cable is still
+assembling is not "open". A run's segments end at that time, where the opening level is armed
+(`OutcomeState.arm_open`); a wound already above it there has opened then.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._results import OK, RESULTS, failure_status
+from .._results import OK, OUTCOMES, RESULTS, Outcome, failure_status
 from ..topology import TopologyError, remodel
 
-__all__ = ["OutcomeState", "after_segment", "check_folds", "final_outcome", "OUTCOMES"]
-
-#: The outcomes of a run: `"failed"` when it could not be completed, `"none"` without a wound.
-OUTCOMES = ("closed", "partial", "open", "failed", "none")
+__all__ = [
+    "OutcomeState",
+    "after_segment",
+    "check_folds",
+    "final_outcome",
+    "OUTCOMES",
+    "Outcome",
+]
 
 
 @dataclass
@@ -25,7 +34,14 @@ class OutcomeState:
     """Mutable outcome bookkeeping of one run, shared by `simulate` and `sweep`.
 
     Event levels are latched to +-inf once crossed, so that with `stop_on_outcome=False` the
-    run goes on and the closure time stays the first crossing.
+    run goes on and the closure time stays the first crossing. `result` is the run's
+    `vmjax.RESULTS` item (`successful` unless something went wrong) and `detail` what to add to
+    its message; `status` is the text of both (`"ok"` when successful). A failure can be
+    noted without failing the run (`note`: a fold under `invalid_tissue="continue"`).
+
+    `open_from` is when the open stop is armed (a tension profile's `t_settled`; `-inf` for a
+    constant tension); until `arm_open` runs, `open_level` is `+inf` and `armed_level` holds
+    the real level.
     """
 
     close_level: float
@@ -33,13 +49,56 @@ class OutcomeState:
     watch: bool = True
     closure_time: float | None = None
     opened: bool = False
-    outcome: str | None = None
-    status: str = OK
+    outcome: Outcome | None = None
+    result: object = field(default_factory=lambda: RESULTS.successful)
+    detail: str | None = None
+    open_from: float = -np.inf
+    armed_level: float | None = None
+
+    def __post_init__(self):
+        # A profile settled by t = 0 (t_on + 3 t_ramp <= 0) arms the stop from the start: a
+        # gate at or before the start would end the first segment before it begins.
+        if self.open_from > 0 and self.armed_level is None:
+            self.armed_level, self.open_level = self.open_level, np.inf
+
+    @property
+    def ok(self) -> bool:
+        """Nothing went wrong (or was noted) in the run."""
+        return bool(self.result == RESULTS.successful)
+
+    @property
+    def status(self) -> str:
+        """`"ok"`, or the message of `result` with its details."""
+        return OK if self.ok else failure_status(self.result, self.detail)
 
     def fail(self, result, detail: str | None = None) -> None:
         """Mark the run failed with the message of `result` (a `vmjax.RESULTS` item)."""
-        self.outcome = "failed"
-        self.status = failure_status(result, detail)
+        self.outcome = Outcome.failed
+        self.result, self.detail = _item(result), detail
+
+    def note(self, result, detail: str | None = None) -> None:
+        """Record a failure the run goes on through (the first one noted is kept)."""
+        if self.ok:
+            self.result, self.detail = _item(result), detail
+
+    def gate(self, t_max: float) -> float:
+        """The end of the next segment: `t_max`, or the time the open stop is armed."""
+        return self.open_from if self.armed_level is not None and self.open_from < t_max else t_max
+
+    def arm_open(self, t: float, measure: float, stop_on_outcome: bool) -> None:
+        """Arm the open stop at `t` (>= `open_from`); a wound above its level has opened now."""
+        if self.armed_level is None or t < self.open_from:
+            return
+        self.open_level, self.armed_level = self.armed_level, None
+        if self.watch and self.outcome is None and measure > self.open_level:
+            self.opened, self.open_level = True, np.inf
+            if stop_on_outcome:
+                self.outcome = Outcome.open
+
+
+def _item(result):
+    """`result` as a `vmjax.RESULTS` item (a diffrax one promoted)."""
+    return result if isinstance(result, RESULTS) else RESULTS.promote(result)
 
 
 def after_segment(
@@ -54,11 +113,11 @@ def after_segment(
         st.closure_time = t_end if st.closure_time is None else st.closure_time
         st.close_level = -np.inf
         if stop_on_outcome:
-            st.outcome = "closed"
+            st.outcome = Outcome.closed
     elif mask[2]:
         st.opened, st.open_level = True, np.inf
         if stop_on_outcome:
-            st.outcome = "open"
+            st.outcome = Outcome.open
     elif mask[0]:
         try:
             remodel(net, x, l_min, l_new, t_end, events, ops)
@@ -66,13 +125,13 @@ def after_segment(
             st.fail(RESULTS.topology_error, f"(at t = {t_end:.6g}: {e})")
         if ops and ops[-1][0] == "collapse":
             st.closure_time = t_end if st.closure_time is None else st.closure_time
-            st.outcome = "closed"
+            st.outcome = Outcome.closed
         elif st.watch and st.outcome is None and st.closure_time is None:
             # A T1's jump can carry the wound across the closure threshold by itself.
             if net.wound_measures(x)[k_measure] < st.close_level:
                 st.closure_time, st.close_level = t_end, -np.inf
                 if stop_on_outcome:
-                    st.outcome = "closed"
+                    st.outcome = Outcome.closed
 
 
 def check_folds(st: OutcomeState, net, x, t: float, mode: str) -> bool:
@@ -86,8 +145,8 @@ def check_folds(st: OutcomeState, net, x, t: float, mode: str) -> bool:
         detail = f"({net.face_name(f)}{more} {problem} at t = {t:.6g})"
         if mode == "fail":
             st.fail(RESULTS.invalid_tissue, detail)
-        elif st.status == OK:
-            st.status = failure_status(RESULTS.invalid_tissue, detail)
+        else:
+            st.note(RESULTS.invalid_tissue, detail)
     return changed
 
 
@@ -96,15 +155,15 @@ def final_outcome(st: OutcomeState, ratio: float, t: float, closure_ratio: float
     outcome, closure_time = st.outcome, st.closure_time
     if outcome is None:
         if not st.watch:
-            outcome = "none"
+            outcome = Outcome.none
         elif closure_time is not None:
-            outcome = "closed"
+            outcome = Outcome.closed
         elif st.opened:
-            outcome = "open"
+            outcome = Outcome.open
         elif ratio < closure_ratio:
-            outcome, closure_time = "closed", closure_time or t
+            outcome, closure_time = Outcome.closed, closure_time or t
         elif ratio > 1.0:
-            outcome = "open"
+            outcome = Outcome.open
         else:
-            outcome = "partial"
+            outcome = Outcome.partial
     return outcome, closure_time

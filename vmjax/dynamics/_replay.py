@@ -12,6 +12,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._domains import ArgumentError, check
+from .._results import Outcome
 from ..physics import Params
 from ..topology import TOPOLOGY_FIELDS, Topology, t1_positions, wound_cycle
 from ._result import SimResult
@@ -73,7 +74,7 @@ def replay(
     **Returns:** a `ReplayResult`.
     """
     if not isinstance(result, SimResult):
-        raise ValueError(f"result must be a vmjax.SimResult, got {type(result).__name__}")
+        raise ArgumentError("result", type(result).__name__, "must be a vmjax.SimResult")
     max_steps = check("max_steps", max_steps)
     cfg = result.config
     solver, controller = result.solver
@@ -90,7 +91,10 @@ def replay(
         t_np = np.asarray(ts, dtype=np.float64).reshape(-1)
         if t_np.size == 0 or not np.all(np.isfinite(t_np)) or np.any(t_np < 0):
             raise ArgumentError("ts", "the times given", "must be finite, >= 0 and not empty")
-        if result.outcome in ("closed", "open") and t_np.max() > t_end * (1 + 1e-9) + 1e-12:
+        if (
+            result.outcome in (Outcome.closed, Outcome.open)
+            and t_np.max() > t_end * (1 + 1e-9) + 1e-12
+        ):
             warnings.warn(
                 f"replay: times after the run's end (t = {t_end:.4g}, where it {result.outcome}) "
                 "hold its final value, not a continuation of the dynamics",
@@ -162,7 +166,7 @@ def _replay_scan(static: _Static, plan, params, y0, ts, t_end, end_op):
             return sol.ys[0], sol.ys[1][-1]
 
         def skip(y):
-            return jnp.broadcast_to(observables(None, y, args), (ts.shape[0], 3)), y
+            return jnp.broadcast_to(observables(t0, y, args), (ts.shape[0], 3)), y
 
         obs, y = jax.lax.cond(t1 > t0, integrate, skip, y)
         inside = jnp.where(seg["first"], ts >= t0, ts > t0) & (ts <= t1)
@@ -177,7 +181,7 @@ def _replay_scan(static: _Static, plan, params, y0, ts, t_end, end_op):
         is_c = seg["kind"] == 2
         for i in (u, v, w):
             y = y.at[:, i].set(jnp.where(is_c, c, y[:, i]))
-        last = observables(None, y, args)
+        last = observables(t1, y, args)
         return (y, out), last
 
     out0 = jnp.full((ts.shape[0], 3), jnp.nan, dtype=y0.dtype)

@@ -40,12 +40,15 @@ class SimResult(eqx.Module):
     - `wound_sides`: number of sides of the wound at `t` (0 once collapsed).
     - `energy`: total free energy at `t`.
     - `n_t1`: cumulative number of T1s at `t`.
-    - `outcome`: `"closed"`, `"partial"`, `"open"`, `"failed"` (the run could not be
-      completed: `status` says why), or `"none"` for a tissue without a wound (nothing to heal).
+    - `outcome`: a `vmjax.Outcome` (a `str` enumeration): `"closed"`, `"partial"`, `"open"`,
+      `"failed"` (the run could not be completed: `status` says why), or `"none"` for a tissue
+      without a wound (nothing to heal).
     - `closure_time`: the interpolated closure time (tau_mu), or `None` if the wound never closed.
     - `t_final`: the time the run stopped (closure, opening, t_max or failure).
-    - `status`: `"ok"`, or the message of the `vmjax.RESULTS` failure (NaN, step limit,
-      topology) with its details.
+    - `result`: the `vmjax.RESULTS` item of the run (`RESULTS.successful`, or what went wrong:
+      divergence, step limit, topology, an invalid tissue...); `status`: its text for files
+      and JSON, `"ok"` or the message with its details (a fold that the run went on through
+      with `invalid_tissue="continue"` is a `result` too, with an outcome that is not failed).
     - `initial`, `final`: the `Tissue` at the start and at `t_final`.
     - `snapshots`: tuple of `(time, Tissue)` at the requested snapshot times.
     - `t1_events`: tuple of `(time, kind, vertices)`, kind `"t1"` or `"collapse"`.
@@ -66,6 +69,7 @@ class SimResult(eqx.Module):
     closure_time: float | None
     t_final: float
     status: str
+    result: Any
     initial: Tissue
     final: Tissue
     snapshots: tuple
@@ -84,7 +88,7 @@ class SimResult(eqx.Module):
 
         return {
             "parameters": self.params.as_dict(),
-            "outcome": self.outcome,
+            "outcome": str(self.outcome),
             "closure_time": self.closure_time,
             "t_final": self.t_final,
             "status": self.status,

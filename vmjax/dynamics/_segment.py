@@ -23,26 +23,28 @@ from ..physics import (
     wound_measures,
 )
 from ..topology import Topology
+from ._watch import WatchedEuler
 
 __all__ = ["vector_field", "SegmentConfig", "segment_impl", "segment", "observables"]
 
 
 def vector_field(t, y, args):
-    """Overdamped dynamics (Eq. 4): dr/dt = -dF/dr on mobile vertices, `y` of shape (2, V)."""
+    """Overdamped dynamics (Eq. 4): dr/dt = -dF(r, t)/dr on mobile vertices, `y` of shape
+    (2, V) (the energy depends on t only through a tension profile lambda_W(t))."""
     topo, params = args[0], args[1]
-    return -jax.grad(energy_xy)(y, topo, params) * topo.mobile[None, :]
+    return -jax.grad(energy_xy)(y, topo, params, t) * topo.mobile[None, :]
 
 
 def batched_vector_field(t, y, args):
     """`vector_field` whose `vmap` evaluates the batch as one disjoint network."""
-    return batched_forces(y, args[0], args[1])
+    return batched_forces(t, y, args[0], args[1])
 
 
 def observables(t, y, args):
     """Wound area, wound perimeter and total energy (the saved series of a run)."""
     topo, params = args[0], args[1]
     area, perim = wound_measures(y, topo)
-    return jnp.stack([area, perim, energy_xy(y, topo, params)])
+    return jnp.stack([area, perim, energy_xy(y, topo, params, t)])
 
 
 def _wound_observables(t, y, args):
@@ -87,8 +89,8 @@ def segment_impl(
     **Returns:** a dict with the final time and state, the saved observables at
     `clip(ts_save, t0, t1)` (wound area, perimeter, energy; `inf` after an early stop), the
     snapshots, the event mask `(t1, closed, opened, fold)`, the result (a `vmjax.RESULTS` item) with
-    `ok` (finished or stopped by an event) and `budget` (stopped by the step limit), and the
-    number of steps.
+    `ok` (finished or stopped by an event) and `budget` (stopped by the step limit), the
+    number of steps, and `watch`: with `WatchedEuler`, its accuracy watch (0 otherwise).
     """
     args = (topo, params)
     margins, event = _stop_conditions(cfg, close_level, open_level, m_scale, l_min, y0.dtype)
@@ -100,6 +102,7 @@ def segment_impl(
     ]
     if cfg.n_snapshots:
         subs.append(diffrax.SubSaveAt(ts=jnp.clip(ts_snap, t0, t1)))
+    watched = isinstance(cfg.solver, WatchedEuler)  # its state holds the accuracy watch
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(lambda t, y, a: field(t, y, a)),
         cfg.solver,
@@ -108,7 +111,7 @@ def segment_impl(
         cfg.dt0,
         y0,
         args=args,
-        saveat=diffrax.SaveAt(subs=subs),
+        saveat=diffrax.SaveAt(subs=subs, solver_state=watched),
         stepsize_controller=cfg.controller,
         event=event,
         max_steps=cfg.max_steps,
@@ -120,7 +123,7 @@ def segment_impl(
     return dict(
         t_end=sol.ts[1][-1],
         y=y_end,
-        obs_end=obs_fn(None, y_end, args),
+        obs_end=obs_fn(sol.ts[1][-1], y_end, args),
         obs=sol.ys[0],
         snaps=sol.ys[2] if cfg.n_snapshots else jnp.zeros((0,)),
         mask=mask,
@@ -128,6 +131,7 @@ def segment_impl(
         ok=(result == RESULTS.successful) | (result == RESULTS.event_occurred),
         budget=result == RESULTS.max_steps_reached,
         n_steps=sol.stats["num_steps"],
+        watch=sol.solver_state[1] if watched else jnp.zeros((), y0.dtype),
     )
 
 

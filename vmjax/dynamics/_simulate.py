@@ -3,51 +3,39 @@
 from __future__ import annotations
 
 import contextlib
-from typing import Any, Literal
 
+import diffrax
 import jax
 import numpy as np
 
-from .._domains import ArgumentError, check, check_params, warn_if_long
-from .._results import RESULTS, SimulationError, failure_status
+from .._domains import DOMAINS, ArgumentError, check, check_params, warn_if_long
+from .._results import RESULTS, Outcome, SimulationError
 from .._util import progress_bar
-from ..mesh import Tissue
-from ..physics import Params, check_per_cell, energy
+from ..mesh import MalformedNetworkError, Tissue
+from ..physics import Params, check_per_cell, energy, tension_settled
 from ..topology import Network, Topology, TopologyError, polygon_problem, remodel
-from ._options import L_MIN_REFERENCE, L_NEW_REFERENCE, RunOptions
+from ._options import RunOptions, with_run_options
 from ._outcome import OutcomeState, after_segment, check_folds, final_outcome
 from ._result import ScheduleEntry, SimResult
 from ._segment import SegmentConfig, segment
 from ._stiffness import stiffness_bounds, stiffness_check
+from ._watch import MAX_REFINEMENTS, WatchedEuler, refined, watch_exceeded
 
 __all__ = ["simulate", "relax"]
 
 
+@with_run_options("simulate")
 def simulate(
     tissue: Tissue,
     params: Params,
-    t_max: float = 10.0,
+    t_max: float = DOMAINS["t_max"].default,
     *,
-    t1: bool = True,
-    l_min: float = L_MIN_REFERENCE,
-    l_new: float = L_NEW_REFERENCE,
-    solver: Any = None,
-    rtol: float | None = None,
-    atol: float | None = None,
-    dt: float = 0.01,
-    save_every: float = 0.1,
     save_ts=None,
     snapshot_times=(),
-    closure_ratio: float = 1.0 / 64.0,
-    open_ratio: float = 2.0,
-    measure: Literal["area", "perimeter"] = "area",
     stop_on_outcome: bool = True,
-    max_steps: int = 200_000,
     max_segments: int = 10_000,
-    dtype: Literal["float64", "float32"] = "float64",
     progress: bool = False,
-    allow_unphysical: bool = False,
-    invalid_tissue: Literal["fail", "continue", "ignore"] = "fail",
+    **options,
 ) -> SimResult:
     """Simulate the overdamped vertex model `dr/dt = -dF/dr` (Eq. 4) from `tissue` to `t_max`.
 
@@ -71,83 +59,79 @@ def simulate(
     - `tissue`: the network (`vmjax.make_wound(...)` for a wounded one).
     - `params`: `vmjax.Params(gamma, p0, lambda_w)`; per-cell arrays allowed.
     - `t_max`: final time, in units of tau_mu (> 0).
-    - `t1`: perform T1 transitions (and the final collapse of the wound); default True.
-    - `l_min`: T1 threshold length (units of sqrt(A0)); default 0.05 / sqrt(pi) = 0.0282, the
-      reference protocol's 0.05 r0 with r0 = sqrt(A0 / pi).
-    - `l_new`: length of the new edge after a T1; default sqrt(3) l_min = 0.0489.
-    - `solver`: `None`/`"bosh3"` (default, adaptive Bogacki-Shampine 3(2) with PI control),
-      `"tsit5"`, `"euler"` (explicit Euler with the fixed step `dt`), a diffrax solver, or a
-      `(solver, stepsize_controller)` pair.
-    - `rtol`, `atol`: tolerances of the adaptive step-size control (default 1e-5, 1e-7 in
-      float64, 1e-4, 1e-6 in float32; looser ones miss closures, see `docs/simulate.md`).
-    - `dt`: fixed step of `"euler"` (and the first step of adaptive solvers is chosen by diffrax).
-    - `save_every`: spacing of the recorded time series (default 0.1 tau_mu); ignored if
-      `save_ts` (an increasing array of times in [0, t_max]) is given.
+    - `save_ts`: times at which to record the series (an increasing array in [0, t_max]);
+      default the grid `0, save_every, ...`. Its length is padded to a power of two, so runs
+      with different numbers of records share one compilation.
     - `snapshot_times`: times at which to keep a full `Tissue` snapshot (positions and topology).
-    - `closure_ratio`, `open_ratio`: outcome thresholds relative to the initial measure (1/64, 2).
-    - `measure`: `"area"` (default) or `"perimeter"` of the wound for the outcome rules.
     - `stop_on_outcome`: stop the run once closed or opened (default True, as in the paper).
-    - `max_steps`: step limit per segment; a run that hits it is recorded as failed.
     - `max_segments`: limit on the number of segments (topology changes) in one run.
-    - `dtype`: `"float64"` (default) or `"float32"` (faster on GPUs, less accurate).
-    - `progress`: show a progress bar over simulated time.
+    - `progress`: show a progress bar over simulated time (when stderr is a terminal).
+
+    The run's options (`vmjax._domains.DOMAINS`, `docs/simulate.md`, shared with `vmjax.sweep`):
+
+    {run_options}
+
+    `solver` also takes a diffrax solver or a `(solver, stepsize_controller)` pair; `rtol` and
+    `atol` apply to adaptive solvers (looser ones miss closures, see `docs/simulate.md`), `dt`
+    to `"euler"`; `max_steps` counts every solver step of the run.
 
     **Returns:** a `SimResult`.
 
-    **Raises:** `ValueError` for invalid arguments (non-positive t_max, bad ratios, per-cell
-    arrays of the wrong length, ...). Solver failures do not raise: they give
-    `outcome == "failed"` with a `status` saying what happened.
+    **Raises:** `vmjax.ArgumentError` (a `ValueError`) for invalid arguments (non-positive
+    t_max, bad ratios, per-cell arrays of the wrong length, ...). Solver failures do not raise:
+    they give `outcome == Outcome.failed` with a `status` saying what happened.
     """
     if not isinstance(tissue, Tissue):
-        raise ValueError(f"tissue must be a vmjax.Tissue, got {type(tissue).__name__}")
+        raise ArgumentError("tissue", type(tissue).__name__, "must be a vmjax.Tissue")
     if not isinstance(params, Params):
-        raise ValueError(f"params must be a vmjax.Params, got {type(params).__name__}")
-    opts = RunOptions.create(
-        t_max,
-        t1=t1,
-        l_min=l_min,
-        l_new=l_new,
-        solver=solver,
-        rtol=rtol,
-        atol=atol,
-        dt=dt,
-        save_every=save_every,
-        closure_ratio=closure_ratio,
-        open_ratio=open_ratio,
-        measure=measure,
-        max_steps=max_steps,
-        dtype=dtype,
-        allow_unphysical=allow_unphysical,
-        invalid_tissue=invalid_tissue,
-    )
+        raise ArgumentError("params", type(params).__name__, "must be a vmjax.Params")
+    opts = RunOptions.create("simulate", t_max=t_max, **options)
     check_per_cell(params, tissue.n_cells)
     grid = opts.save_grid(10_000_000) if save_ts is None else _check_save_ts(save_ts, opts.t_max)
     snap = np.asarray(sorted(snapshot_times), dtype=np.float64).reshape(-1)
     if snap.size and (snap[0] < 0 or snap[-1] > opts.t_max):
-        raise ValueError("snapshot_times must lie in [0, t_max]")
+        raise ArgumentError("snapshot_times", ArgumentError.NO_VALUE, "must lie in [0, t_max]")
     check_params(params, opts.allow_unphysical)
     max_segments = check("max_segments", max_segments)
     warn_if_long(opts.expected_steps() * opts.step_cost(tissue.n_vertices), "this run")
-    run = _Run(tissue, params, opts, grid, snap, bool(stop_on_outcome), max_segments)
-    run.initial_remodel()
-    run.precheck()
-    bar = progress_bar(progress, total=opts.t_max, unit="tau", desc="simulate", leave=False)
-    try:
-        while not run.done:
-            t_start = run.t
-            out = run.integrate()
-            run.record(out)
-            run.act(out)
-            bar.update(max(0.0, run.t - t_start))
-    finally:
-        bar.close()
+    # Euler's accuracy watch (`vmjax.dynamics._watch`): a run whose step was too coarse starts
+    # again with half the step.
+    for refinement in range(MAX_REFINEMENTS + 1):
+        run = _Run(tissue, params, opts, grid, snap, bool(stop_on_outcome), max_segments)
+        run.may_refine = refinement < MAX_REFINEMENTS
+        run.initial_remodel()
+        run.precheck()
+        bar = progress_bar(progress, total=opts.t_max, unit="tau", desc="simulate", leave=False)
+        try:
+            while not run.done:
+                t_start = run.t
+                out = run.integrate()
+                run.record(out)
+                run.act(out)
+                bar.update(max(0.0, run.t - t_start))
+        finally:
+            bar.close()
+        if not run.refine:
+            break
+        opts = refined(opts)
     return run.finish()
+
+
+def _bucket(n: int) -> int:
+    """The padded length of `n` saved times: a power of two, at least 16 (runs whose numbers
+    of records fall in one bucket share a compilation)."""
+    return max(16, 1 << int(np.ceil(np.log2(max(n, 1)))))
 
 
 def _check_save_ts(save_ts, t_max) -> np.ndarray:
     grid = np.asarray(save_ts, dtype=np.float64).reshape(-1)
-    if grid.size == 0 or np.any(np.diff(grid) <= 0) or grid[0] < 0 or grid[-1] > t_max:
-        raise ValueError("save_ts must be a non-empty increasing array of times in [0, t_max]")
+    bad = grid.size == 0 or not np.all(np.isfinite(grid))
+    if bad or np.any(np.diff(grid) <= 0) or grid[0] < 0 or grid[-1] > t_max:
+        raise ArgumentError(
+            "save_ts",
+            ArgumentError.NO_VALUE,
+            f"must be a non-empty increasing array of finite times in [0, t_max = {t_max:g}]",
+        )
     return grid
 
 
@@ -171,31 +155,35 @@ class _Run:
         self.x_fixed = self.x[self.pinned].copy()
         watch = tissue.has_wound
         self.m0 = (tissue.wound_area(), tissue.wound_perimeter())[opts.k_measure] if watch else 1.0
+        euler = opts.fixed_step and isinstance(opts.solver, diffrax.Euler)
         self.cfg = SegmentConfig(
-            solver=opts.solver,
+            solver=WatchedEuler() if euler else opts.solver,  # Euler with its accuracy watch
             controller=opts.controller,
             dt0=opts.dt,
             max_steps=opts.max_steps,
             measure=opts.measure,
             use_t1=opts.t1,
             watch_wound=bool(watch),
-            n_snapshots=int(snap.size),
+            n_snapshots=_bucket(snap.size) if snap.size else 0,
             watch_folds=opts.watch_folds,
         )
         self.jparams = params.astype(np_dtype)
         # numpy inputs: the jitted call transfers them itself (fewer host dispatches per
         # segment). The save grid is padded to a power of two (with t_max) so that runs of
         # different lengths share one compilation; the padding is dropped on the host.
-        n_pad = max(16, 1 << int(np.ceil(np.log2(len(grid)))))
+        n_pad = _bucket(len(grid))
         self.j_ts = np.full(n_pad, opts.t_max, dtype=np_dtype)
         self.j_ts[: len(grid)] = grid
-        self.j_snap = np.asarray(snap if snap.size else np.zeros(1), dtype=np_dtype)
+        # Snapshot times padded to a bucket too (with t_max; the padding is never kept).
+        self.j_snap = np.full(max(1, self.cfg.n_snapshots), opts.t_max, dtype=np_dtype)
+        self.j_snap[: snap.size] = snap
         self.j_lmin = np.asarray(opts.l_min, dtype=np_dtype)
         # Event levels; once crossed (with stop_on_outcome=False) a level is moved to +-inf.
         self.st = OutcomeState(
             close_level=opts.closure_ratio * self.m0,
             open_level=opts.open_ratio * self.m0,
             watch=watch,
+            open_from=tension_settled(params.lambda_w),
         )
         self.rec_t: list = []
         self.rec_obs: list = []
@@ -209,6 +197,9 @@ class _Run:
         self.ops: list[tuple] = []  # the topology changes after the last segment
         self.obs_end = None
         self.done = False
+        # The accuracy watch: the largest local error estimate of a step so far; whether this
+        # run may start again with half the step (`refine`) when it exceeds the tolerance.
+        self.watch, self.may_refine, self.refine = 0.0, False, False
 
     @property
     def n_t1(self) -> int:
@@ -223,8 +214,13 @@ class _Run:
             problems, _ = self.net.fold_check(self.x)
             if problems:
                 f, problem = problems[0]
-                raise ValueError(
-                    f"the initial network is invalid: {self.net.face_name(f)} is {problem}"
+                if self.opts.invalid_tissue == "continue":  # go on; the status says so
+                    detail = f"(initial network: {self.net.face_name(f)} {problem})"
+                    self.st.note(RESULTS.invalid_tissue, detail)
+                    return
+                raise MalformedNetworkError(
+                    f"the initial network is invalid: {self.net.face_name(f)} is {problem} "
+                    "(invalid_tissue='continue' runs it all the same)"
                 )
 
     def precheck(self) -> None:
@@ -251,12 +247,12 @@ class _Run:
         try:
             remodel(self.net, self.x, self.opts.l_min, self.opts.l_new, 0.0, self.events, pre_ops)
         except TopologyError as e:
-            raise ValueError(f"the initial network cannot be remodelled: {e}") from None
+            raise MalformedNetworkError(f"the initial network cannot be remodelled: {e}") from None
         if pre_ops:
             entry = ScheduleEntry(0.0, 0.0, dict(arrays0), tuple(self.tissue.wound), tuple(pre_ops))
             self.schedule.append(entry)
             if pre_ops[-1][0] == "collapse":
-                raise ValueError("the wound is a triangle shorter than l_min at t = 0")
+                raise MalformedNetworkError("the wound is a triangle shorter than l_min at t = 0")
 
     def integrate(self) -> dict:
         """Run one jitted segment from the current state; returns its outputs on the host."""
@@ -267,7 +263,8 @@ class _Run:
                 self.cfg,
                 np.ascontiguousarray(self.x.T, dtype=np_dtype),
                 np.asarray(self.t, dtype=np_dtype),
-                np.asarray(self.opts.t_max, dtype=np_dtype),
+                # t_max, or the time a tension profile settles (the open stop is armed then)
+                np.asarray(self.st.gate(self.opts.t_max), dtype=np_dtype),
                 Topology.from_arrays(arrays, self.net.n_cells),
                 self.jparams,
                 np.asarray(self.st.close_level, dtype=np_dtype),
@@ -302,7 +299,7 @@ class _Run:
         if self.snap.size:
             sn = np.asarray(out["snaps"], dtype=np.float64)
             sel = ((self.snap >= t) if self.first else (self.snap > t)) & (self.snap <= t_end)
-            for ts_, xs in zip(self.snap[sel], sn[sel]):
+            for ts_, xs in zip(self.snap[sel], sn[: self.snap.size][sel]):
                 self.snapshots.append((float(ts_), self.net.to_tissue(xs.T)))
                 self._check_unwatched(xs.T, float(ts_))
         # A zero-length first segment (a T1 due at t = 0) saves nothing: keep t = 0 for the next.
@@ -317,16 +314,22 @@ class _Run:
             return
         for f in sorted(self.net.unwatched):
             problem = polygon_problem(x[self.net.faces[f]])
-            if problem is not None and self.st.status == "ok":
+            if problem is not None and self.st.ok:
                 detail = f"({self.net.face_name(f)} {problem} at t = {t:.6g})"
                 if self.opts.invalid_tissue == "fail":
                     self.st.fail(RESULTS.invalid_tissue, detail)
                 else:
-                    self.st.status = failure_status(RESULTS.invalid_tissue, detail)
+                    self.st.note(RESULTS.invalid_tissue, detail)
 
     def act(self, out: dict) -> None:
         """Act on what stopped the segment (failure, outcome, T1s) and decide whether to go on."""
         st, opts = self.st, self.opts
+        self.watch = max(self.watch, float(out["watch"]))
+        if watch_exceeded(self.watch, opts.l_min):
+            if self.may_refine:  # this run is dropped: `simulate` starts again, dt halved
+                self.refine = self.done = True
+                return
+            st.note(RESULTS.coarse_step, f"(dt = {opts.dt:g})")
         t_seg0, t_end, y = self.t, out["t_end"], out["y"]
         self.t, self.x, self.ops = t_end, y, []
         entry = (t_seg0, t_end, dict(out["arrays"]), out["wound"])
@@ -334,7 +337,7 @@ class _Run:
             st.fail(RESULTS.diverged)
         elif not bool(out["ok"]):
             st.fail(out["result"])
-        if st.outcome == "failed":
+        if st.outcome == Outcome.failed:
             self.schedule.append(ScheduleEntry(*entry, ()))
             self.done = True
             return
@@ -353,11 +356,18 @@ class _Run:
             self.stop_on_outcome,
         )
         self.schedule.append(ScheduleEntry(*entry, tuple(self.ops)))
-        if opts.watch_folds and st.outcome != "failed":
+        if opts.watch_folds and st.outcome != Outcome.failed:
             check_folds(st, self.net, self.x, t_end, opts.invalid_tissue)
-        if st.outcome is not None and (self.stop_on_outcome or st.outcome == "failed"):
+        if t_end >= st.open_from:  # a tension profile has settled: the open stop is armed
+            st.arm_open(
+                t_end, self.net.wound_measures(self.x)[opts.k_measure], self.stop_on_outcome
+            )
+        if st.outcome is not None and (self.stop_on_outcome or st.outcome == Outcome.failed):
             self.done = True
         elif t_end >= opts.t_max * (1 - 1e-12):
+            self.done = True
+        elif self.n_steps > opts.max_steps:  # the run's budget (a segment's is the same)
+            st.fail(RESULTS.step_limit, f"(more than max_steps = {opts.max_steps} solver steps)")
             self.done = True
         elif len(self.schedule) >= self.max_segments:
             st.fail(RESULTS.segment_limit, f"(more than max_segments = {self.max_segments})")
@@ -376,7 +386,7 @@ class _Run:
             if self.ops or obs_end is None:  # a topology change after the last observation
                 e_end = (
                     float(energy(self.x, final, self.params))
-                    if self.st.outcome != "failed"
+                    if self.st.outcome != Outcome.failed
                     else np.nan
                 )
                 obs_end = np.array([final.wound_area(), final.wound_perimeter(), e_end])
@@ -393,21 +403,8 @@ class _Run:
         outcome, closure_time = final_outcome(
             self.st, obs[-1, opts.k_measure] / self.m0, self.t, opts.closure_ratio
         )
-        fixed_step = opts.fixed_step
         config = dict(
-            t_max=opts.t_max,
-            t1=opts.t1,
-            l_min=opts.l_min,
-            l_new=opts.l_new,
-            solver=type(opts.solver).__name__,
-            controller=type(opts.controller).__name__,
-            rtol=opts.rtol if not fixed_step else None,
-            atol=opts.atol if not fixed_step else None,
-            dt=opts.dt,
-            closure_ratio=opts.closure_ratio,
-            open_ratio=opts.open_ratio,
-            measure=opts.measure,
-            dtype=opts.dtype,
+            opts.config(),
             n_cells=tissue.n_cells,
             n_wound_cells=tissue.n_wound_cells,
             wound_capacity=int(self.net.capacity.wound),
@@ -423,6 +420,7 @@ class _Run:
             closure_time=None if closure_time is None else float(closure_time),
             t_final=float(self.t),
             status=self.st.status,
+            result=self.st.result,
             initial=tissue,
             final=final,
             snapshots=tuple(self.snapshots),
@@ -447,7 +445,7 @@ def relax(tissue: Tissue, params: Params, t_relax: float, **kwargs) -> Tissue:
     if the relaxation fails.
     """
     res = simulate(tissue, params, t_relax, stop_on_outcome=False, **kwargs)
-    if res.outcome == "failed":
+    if res.outcome == Outcome.failed:
         raise SimulationError(
             f"relaxation failed: {res.status}; an irregular network whose cells fold while it "
             "relaxes may do better with more Lloyd iterations, another seed or no relaxation"

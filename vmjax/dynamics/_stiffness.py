@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..mesh import Tissue
-from ..physics import face_geometry
+from ..physics import PARAMETERS, face_geometry, tension_bound
 from ..topology import Topology, tissue_topology
 
 __all__ = [
@@ -182,6 +182,9 @@ def stiffness_bounds(tissue: Tissue) -> StiffnessBounds:
 
 
 def _value(params, name: str) -> float:
+    """A parameter's value; for a tension profile, its largest (the stiffest it makes)."""
+    if name == "lambda_w":
+        return tension_bound(params.lambda_w)
     return float(np.asarray(getattr(params, name)))
 
 
@@ -193,9 +196,9 @@ def stiffness_check(bounds: StiffnessBounds, params, opts) -> tuple[str, str] | 
     `"steps"` (an adaptive solver would need more than `max_steps` steps), and `text` says how
     stiff the dynamics is and which parameter makes it so. Per-cell parameters are not checked.
     """
-    if any(np.ndim(getattr(params, n)) for n in ("gamma", "p0", "lambda_w", "k")):
+    if any(np.ndim(getattr(params, n)) for n in ("gamma", "p0", "k")):
         return None
-    theta = tuple(_value(params, n) for n in ("gamma", "p0", "lambda_w", "k"))
+    theta = tuple(_value(params, n) for n in PARAMETERS)
     with np.errstate(over="ignore", invalid="ignore"):  # huge opted-in parameters: inf
         return _stiffness_check(bounds, params, opts, theta)
 

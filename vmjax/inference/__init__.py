@@ -12,7 +12,9 @@
 - `margins`: the conditions it watches;
 - `fit(data, tissue, model="vertex"|"meanfield", fit=(...))` -> `FitResult`: gamma, p0,
   lambda_W (and time and length scales) from observed curves (`load_data`, `FitData`), with
-  standard errors, correlations and an `Identifiability` report;
+  standard errors, correlations, an `Identifiability` report and whether the end point
+  describes the data; its options, grouped by concern, are a `FitOptions` (`ModelOptions`,
+  `DataOptions`, `NoiseOptions`, `StartOptions`, `SolverOptions`);
 - `sensitivity(tissue, params, t_max, wrt=(...))` -> `Sensitivity`: exact derivatives of the
   closure time and of the wound perimeter and area.
 
@@ -26,11 +28,18 @@ from ._exact import INVALID as INVALID
 from ._exact import ExactReplay as ExactReplay
 from ._exact import exact_replay as exact_replay
 from ._exact import margins as margins
-from ._fit import FIT_PARAMETERS as FIT_PARAMETERS
 from ._fit import FitResult as FitResult
 from ._fit import fit as fit
 from ._identify import Identifiability as Identifiability
 from ._identify import identifiability as identifiability
+from ._model import FIT_PARAMETERS as FIT_PARAMETERS
+from ._options import DataOptions as DataOptions
+from ._options import FitOptions as FitOptions
+from ._options import ModelOptions as ModelOptions
+from ._options import NoiseOptions as NoiseOptions
+from ._options import ProfileOptions as ProfileOptions
+from ._options import SolverOptions as SolverOptions
+from ._options import StartOptions as StartOptions
 from ._schedule import RecordedRun as RecordedRun
 from ._schedule import bucket as bucket
 from ._schedule import record as record

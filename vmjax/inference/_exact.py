@@ -10,7 +10,7 @@ derivative of the run including the shift of every event time (`docs/inference.m
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, NamedTuple
 
 import diffrax
 import equinox as eqx
@@ -20,8 +20,9 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Float, Int
 
+from .._domains import ArgumentError
 from ..dynamics import vector_field
-from ..physics import Params, check_per_cell, wound_measures
+from ..physics import AbstractTension, Params, check_per_cell, wound_measures
 from ..topology import TOPOLOGY_FIELDS, Topology, t1_positions
 from ._schedule import (
     CLOSE,
@@ -50,6 +51,10 @@ class INVALID:
     - `NO_JUMP_CLOSURE`: the recorded closure by a T1's jump does not take the wound below the
       closure level any more.
     - `SOLVER`: a solve failed (step limit, non-finite state).
+    - `GATE`: a tension profile settles (the open stop is armed) at another place in the
+      schedule: before a row recorded before it, after a row recorded after it, beyond `t_max`
+      where the recorded run armed it (or the reverse), or the wound is no longer above the
+      opening level there where the recorded run opened then.
     """
 
     MISSED = 1
@@ -58,11 +63,13 @@ class INVALID:
     NOT_BELOW = 8
     NO_JUMP_CLOSURE = 16
     SOLVER = 32
+    GATE = 64
 
     @classmethod
     def describe(cls, reason: int) -> list[str]:
         """The names of the bits set in `reason` (host-side)."""
-        names = ("MISSED", "UNSCHEDULED", "PENDING", "NOT_BELOW", "NO_JUMP_CLOSURE", "SOLVER")
+        names = ("MISSED", "UNSCHEDULED", "PENDING", "NOT_BELOW", "NO_JUMP_CLOSURE", "SOLVER",
+                 "GATE")  # fmt: skip
         return [n for n in names if int(reason) & getattr(cls, n)]
 
 
@@ -167,162 +174,229 @@ def exact_replay(
 
     **Returns:** an `ExactReplay`.
 
-    **Raises:** `ValueError` for an unknown `mode`, per-cell parameters of the wrong length,
-    vertices of the wrong shape or decreasing (concrete) `ts`.
+    **Raises:** `vmjax.ArgumentError` for an unknown `mode`, per-cell parameters of the wrong
+    length, vertices of the wrong shape or decreasing (concrete) `ts`.
     """
     if mode == "forward":
         adjoint = diffrax.ForwardMode()
     elif mode == "reverse":
         adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=int(checkpoints))
     else:
-        raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
+        raise ArgumentError("mode", mode, "must be 'forward' or 'reverse'")
     params = recorded.params if params is None else params
+    if not isinstance(params, Params):
+        raise ArgumentError("params", type(params).__name__, "must be a vmjax.Params")
     check_per_cell(params, recorded.n_cells)
     x0 = recorded.vertices if vertices is None else vertices
     if jnp.shape(x0) != recorded.vertices.shape:
-        raise ValueError(f"vertices must have shape {recorded.vertices.shape}, got {jnp.shape(x0)}")
+        raise ArgumentError(
+            "vertices", f"shape {jnp.shape(x0)}", f"must have shape {recorded.vertices.shape}"
+        )
     ts = jnp.reshape(recorded.t_max, (1,)) if ts is None else ts
     if not isinstance(ts, jax.core.Tracer) and np.any(np.diff(np.asarray(ts).reshape(-1)) < 0):
-        raise ValueError("ts must be non-decreasing")
+        raise ArgumentError("ts", ArgumentError.NO_VALUE, "must be non-decreasing")
     y0 = jnp.asarray(x0, dtype=jnp.float64).T
     ts = jnp.asarray(ts, dtype=jnp.float64).reshape(-1)
-    params = Params(
-        gamma=jnp.asarray(params.gamma, jnp.float64),
-        p0=jnp.asarray(params.p0, jnp.float64),
-        lambda_w=jnp.asarray(params.lambda_w, jnp.float64),
-        k=jnp.asarray(params.k, jnp.float64),
-    )
+    # Every leaf (a tension profile's fields among them) a float64 array: traced like gamma.
+    params = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), params)
     return _exact(recorded, params, y0, ts, adjoint)
 
 
-def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> ExactReplay:
-    rec = recorded
-    solver, controller, n_cells = rec.solver, rec.controller, rec.n_cells
-    dtype = y0.dtype
-    dt0 = None if rec.dt0 is None else jnp.asarray(rec.dt0, dtype)
-    t_max, l_min = rec.t_max, rec.l_min
-    topo0 = jax.tree_util.tree_map(lambda a: a[0], rec.topology)
-    # The outcome levels are relative to the initial measure: they move with the vertices.
-    m0 = wound_measures(y0, topo0)[rec.k_measure] if rec.watch_wound else jnp.ones((), dtype)
-    levels = (rec.closure_ratio * m0, rec.open_ratio * m0, m0)
-    # `simulate` recognises the condition that stopped a segment to 1e-6 (relative); a change
-    # due at the same time is one whose edge is below l_min to the same 1e-6.
-    hit_tol = 1e-6
+# `simulate` recognises the condition that stopped a segment to 1e-6 (relative); a change due at
+# the same time is one whose edge is below l_min to the same 1e-6.
+_HIT_TOL = 1e-6
+# The condition decreases through zero (hence `flip=True`). Bisection, as in `simulate`: the
+# minimum of the margins is only piecewise smooth, and within one step it may have a kink
+# (another margin also crossing later in the step) on which Newton cycles; bisection on the
+# step's bracket finds the first crossing. Its root is differentiated implicitly all the same
+# (optimistix's `ImplicitAdjoint` does not depend on the root finder).
+_ROOT_FINDER = optx.Bisection(rtol=1e-10, atol=1e-10, flip=True)
 
-    # The condition decreases through zero (hence `flip=True`). Bisection, as in `simulate`:
-    # the minimum of the margins is only piecewise smooth, and within one step it may have a
-    # kink (another margin also crossing later in the step) on which Newton cycles; bisection
-    # on the step's bracket finds the first crossing. Its root is differentiated implicitly
-    # all the same (optimistix's `ImplicitAdjoint` does not depend on the root finder).
-    root_finder = optx.Bisection(rtol=1e-10, atol=1e-10, flip=True)
 
-    def mg(y, topo, watch):
-        return margins(y, topo, levels, watch, l_min, rec.k_measure, rec.use_t1)
+class _Context(NamedTuple):
+    """What every row of one replay shares (traced arrays and static settings)."""
 
-    def body(carry, row):
-        y, t, out, started, t_close, reason = carry
-        topo = Topology.from_arrays(row["topology"], n_cells, device=True)
-        watch, target = row["watch"], row["target"]
-        args = (topo, params)
+    rec: RecordedRun
+    params: Params
+    ts: Array  # (n,) the sample times
+    adjoint: Any
+    levels: tuple  # closure level, opening level, initial measure
+    dt0: Array | None
+    t_gate: Array  # when the tension profile settles (-inf: a constant tension)
 
-        def cond_fn(t, y, args, **kwargs):
-            return jnp.min(mg(y, args[0], watch))
 
-        def integrate(y, t):
-            sol = diffrax.diffeqsolve(
-                diffrax.ODETerm(vector_field),
-                solver,
-                t,
-                t_max,
-                dt0,
-                y,
-                args=args,
-                saveat=diffrax.SaveAt(
-                    subs=[
-                        diffrax.SubSaveAt(ts=jnp.clip(ts, t, t_max), fn=_wound_obs),
-                        diffrax.SubSaveAt(t1=True),
-                    ]
-                ),
-                stepsize_controller=controller,
-                event=diffrax.Event(cond_fn, root_finder=root_finder, direction=False),
-                max_steps=rec.max_steps,
-                adjoint=adjoint,
-                throw=False,
-            )
-            fired = sol.result == diffrax.RESULTS.event_occurred
-            ok = fired | (sol.result == diffrax.RESULTS.successful)
-            return sol.ys[0], sol.ys[1][-1], sol.ts[1][-1], fired, ok
+class _Carry(NamedTuple):
+    """The scan's state between rows."""
 
-        def skip(y, t):
-            obs = jnp.zeros((ts.shape[0], 2), dtype)
-            return obs, y, t, jnp.array(False), jnp.array(True)
+    y: Array  # (2, V) positions
+    t: Array  # the current time (the previous row's end)
+    out: Array  # (n, 2) the samples so far (area, perimeter)
+    started: Array  # whether a segment has run (the first takes a sample at t itself)
+    t_close: Array  # the closure time (NaN until the wound closes)
+    reason: Array  # the INVALID bits so far
 
-        is_seg = row["kind"] == SEGMENT
-        is_instant = row["kind"] == INSTANT
-        holds = reason == 0  # the schedule held so far: rows after a failure are not run
-        m_start = mg(y, topo, watch)
-        # A condition already crossed at the start: the event could never fire (a crossing is
-        # a sign change), so the segment is not run (it would integrate to t_max for nothing).
-        pending = is_seg & holds & ~(jnp.min(m_start) > 0)
-        run = is_seg & holds & ~pending
-        obs, y_end, t_end, fired, ok = jax.lax.cond(run, integrate, skip, y, t)
-        inside = jnp.where(started, ts > t, ts >= t) & (ts <= t_end) & run
-        out = jnp.where(inside[:, None], obs, out)
-        # Which condition ended the segment: the recorded one must be the smallest margin
-        # there (another one that crossed first would have ended it earlier).
-        m_end = mg(y_end, topo, watch)
-        hit = jnp.min(jnp.where(target, m_end, jnp.inf))
-        other = jnp.min(jnp.where(target, jnp.inf, m_end))
-        expect = row["expect_event"]
-        solved = ok & jnp.all(jnp.isfinite(y_end))
-        bits = jnp.where(pending, INVALID.PENDING, 0)
-        bits |= jnp.where(run & ~solved, INVALID.SOLVER, 0)
-        bits |= jnp.where(run & solved & expect & ~fired, INVALID.MISSED, 0)
-        bits |= jnp.where(run & solved & fired & (~expect | (hit > other)), INVALID.UNSCHEDULED, 0)
-        # A change due at once: its edge (or the collapsing triangle's shortest) below l_min,
-        # measured on the positions (the edge may be one that the previous change created).
-        u, v, w = row["verts"][0], row["verts"][1], row["verts"][2]
-        op = row["op"]
 
-        def l2(a, b):
-            d = y_end[:, b] - y_end[:, a]
-            return d[0] * d[0] + d[1] * d[1]
+def _margins(ctx: _Context, y, topo, watch):
+    rec = ctx.rec
+    return margins(y, topo, ctx.levels, watch, rec.l_min, rec.k_measure, rec.use_t1)
 
-        l2_op = jnp.where(
-            op == T1_OP, l2(u, v), jnp.minimum(jnp.minimum(l2(u, v), l2(v, w)), l2(w, u))
-        )
-        below = (l2_op - l_min * l_min) / (l_min * l_min) <= 2 * hit_tol
-        bits |= jnp.where(is_instant & holds & ~below, INVALID.NOT_BELOW, 0)
-        # The topology change at the end of the row (the maps of `simulate`).
-        pu, pv = t1_positions(y_end[:, u], y_end[:, v], row["l_new"])
-        is_t1 = op == T1_OP
-        y_new = y_end.at[:, u].set(jnp.where(is_t1, pu, y_end[:, u]))
-        y_new = y_new.at[:, v].set(jnp.where(is_t1, pv, y_new[:, v]))
-        c = (y_new[:, u] + y_new[:, v] + y_new[:, w]) / 3.0
-        is_c = op == COLLAPSE_OP
-        for i in (u, v, w):
-            y_new = y_new.at[:, i].set(jnp.where(is_c, c, y_new[:, i]))
-        done = (run & fired) | (is_instant & holds)
-        t_close = jnp.where(row["closes"] & done & (bits == 0), t_end, t_close)
-        started = started | run
-        event_time = jnp.where(done | (run & solved & ~expect), t_end, jnp.nan)
-        return (y_new, t_end, out, started, t_close, reason | bits), (event_time, bits)
 
-    nan = jnp.full((), jnp.nan, dtype)
-    out0 = jnp.full((ts.shape[0], 2), jnp.nan, dtype)
-    xs = dict(
-        topology={k: getattr(rec.topology, k) for k in TOPOLOGY_FIELDS},
-        kind=rec.kind,
-        target=rec.target,
-        expect_event=rec.expect_event,
-        watch=rec.watch,
-        op=rec.op,
-        verts=rec.verts,
-        l_new=rec.l_new,
-        closes=rec.closes,
+def _solve_segment(ctx: _Context, topo, watch, y, t, t_stop):
+    """One `SEGMENT` row's solve from `(t, y)` to its first event (or `t_stop`: `t_max`, or
+    the time a tension profile settles for a gated row).
+
+    **Returns:** `(obs, y_end, t_end, fired, ok)`: the wound measures at the sample times
+    (clipped to the segment), the state and time at its end, whether the event fired, and
+    whether the solve succeeded."""
+    rec = ctx.rec
+
+    def cond_fn(t, y, args, **kwargs):
+        return jnp.min(_margins(ctx, y, args[0], watch))
+
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        rec.solver,
+        t,
+        t_stop,
+        ctx.dt0,
+        y,
+        args=(topo, ctx.params),
+        saveat=diffrax.SaveAt(
+            subs=[
+                diffrax.SubSaveAt(ts=jnp.clip(ctx.ts, t, t_stop), fn=_wound_obs),
+                diffrax.SubSaveAt(t1=True),
+            ]
+        ),
+        stepsize_controller=rec.controller,
+        event=diffrax.Event(cond_fn, root_finder=_ROOT_FINDER, direction=False),
+        max_steps=rec.max_steps,
+        adjoint=ctx.adjoint,
+        throw=False,
     )
-    carry0 = (y0, jnp.zeros((), dtype), out0, jnp.array(False), nan, jnp.zeros((), jnp.int32))
-    (y, t_final, out, _, t_close, reason), (event_times, row_bits) = jax.lax.scan(body, carry0, xs)
+    fired = sol.result == diffrax.RESULTS.event_occurred
+    ok = fired | (sol.result == diffrax.RESULTS.successful)
+    return sol.ys[0], sol.ys[1][-1], sol.ts[1][-1], fired, ok
+
+
+def _skip_segment(ctx: _Context, y, t):
+    """What a row that does not integrate leaves: no samples, the same state and time."""
+    obs = jnp.zeros((ctx.ts.shape[0], 2), y.dtype)
+    return obs, y, t, jnp.array(False), jnp.array(True)
+
+
+def _edge_l2(y, a, b):
+    d = y[:, b] - y[:, a]
+    return d[0] * d[0] + d[1] * d[1]
+
+
+def _validity_bits(ctx: _Context, row, topo, y_end, flags):
+    """The `INVALID` bits of one row: whether its recorded event still ends it.
+
+    `flags = (holds, pending, run, fired, ok)`: the schedule held before this row, a condition
+    was already crossed at its start, its segment was integrated, its event fired, its solve
+    succeeded."""
+    holds, pending, run, fired, ok = flags
+    # Which condition ended the segment: the recorded one must be the smallest margin there
+    # (another one that crossed first would have ended it earlier).
+    m_end = _margins(ctx, y_end, topo, row["watch"])
+    target = row["target"]
+    hit = jnp.min(jnp.where(target, m_end, jnp.inf))
+    other = jnp.min(jnp.where(target, jnp.inf, m_end))
+    expect = row["expect_event"]
+    solved = ok & jnp.all(jnp.isfinite(y_end))
+    bits = jnp.where(pending, INVALID.PENDING, 0)
+    bits |= jnp.where(run & ~solved, INVALID.SOLVER, 0)
+    bits |= jnp.where(run & solved & expect & ~fired, INVALID.MISSED, 0)
+    bits |= jnp.where(run & solved & fired & (~expect | (hit > other)), INVALID.UNSCHEDULED, 0)
+    # A change due at once: its edge (or the collapsing triangle's shortest) below l_min,
+    # measured on the positions (the edge may be one that the previous change created).
+    u, v, w = row["verts"][0], row["verts"][1], row["verts"][2]
+    l2_op = jnp.where(
+        row["op"] == T1_OP,
+        _edge_l2(y_end, u, v),
+        jnp.minimum(jnp.minimum(_edge_l2(y_end, u, v), _edge_l2(y_end, v, w)),
+                    _edge_l2(y_end, w, u)),
+    )  # fmt: skip
+    l_min2 = ctx.rec.l_min * ctx.rec.l_min
+    below = (l2_op - l_min2) / l_min2 <= 2 * _HIT_TOL
+    is_instant = row["kind"] == INSTANT
+    bits |= jnp.where(is_instant & holds & ~below, INVALID.NOT_BELOW, 0)
+    return bits, solved
+
+
+def _apply_op(row, y_end):
+    """The topology change at the end of a row, on the positions (the maps of `simulate`: a
+    T1's new edge of length `l_new` about the old one's midpoint, a collapse to the centroid).
+    """
+    u, v, w = row["verts"][0], row["verts"][1], row["verts"][2]
+    op = row["op"]
+    pu, pv = t1_positions(y_end[:, u], y_end[:, v], row["l_new"])
+    is_t1 = op == T1_OP
+    y_new = y_end.at[:, u].set(jnp.where(is_t1, pu, y_end[:, u]))
+    y_new = y_new.at[:, v].set(jnp.where(is_t1, pv, y_new[:, v]))
+    c = (y_new[:, u] + y_new[:, v] + y_new[:, w]) / 3.0
+    is_c = op == COLLAPSE_OP
+    for i in (u, v, w):
+        y_new = y_new.at[:, i].set(jnp.where(is_c, c, y_new[:, i]))
+    return y_new
+
+
+def _gate_bits(ctx: _Context, row, t):
+    """`GATE` where the replay's tension profile settles at another place in the schedule than
+    the recorded one (`INVALID.GATE`), for a row starting at `t`; and the row's end, `t_max`
+    or, for a row before the open stop is armed, `min(t_settled, t_max)`."""
+    t_gate, t_max = ctx.t_gate, ctx.rec.t_max
+    gated, at_gate = row["gated"], row["gate_end"]
+    bad = jnp.where(gated, ~(t_gate > t), t_gate > t)  # armed after / before this row starts
+    bad |= at_gate & ~(t_gate < t_max)  # the recorded run armed it before t_max
+    bad |= gated & ~at_gate & ~row["expect_event"] & (t_gate < t_max)  # ... or did not
+    t_stop = jnp.where(gated, jnp.minimum(t_gate, t_max), t_max)
+    return jnp.where(bad, INVALID.GATE, 0), jnp.maximum(t_stop, t)
+
+
+def _row(ctx: _Context, carry: _Carry, row):
+    """One row of the schedule: its solve (a `SEGMENT`), its samples, its validity and its
+    topology change. **Returns:** `(carry, (event_time, bits))`."""
+    topo = Topology.from_arrays(row["topology"], ctx.rec.n_cells, device=True)
+    is_seg = row["kind"] == SEGMENT
+    is_instant = row["kind"] == INSTANT
+    holds = carry.reason == 0  # the schedule held so far: rows after a failure are not run
+    # A condition already crossed at the start: the event could never fire (a crossing is a
+    # sign change), so the segment is not run (it would integrate to t_max for nothing).
+    pending = is_seg & holds & ~(jnp.min(_margins(ctx, carry.y, topo, row["watch"])) > 0)
+    gate, t_stop = _gate_bits(ctx, row, carry.t)
+    gate = jnp.where(is_seg & holds & ~pending, gate, 0)
+    run = is_seg & holds & ~pending & (gate == 0)
+    obs, y_end, t_end, fired, ok = jax.lax.cond(
+        run,
+        lambda y, t: _solve_segment(ctx, topo, row["watch"], y, t, t_stop),
+        lambda y, t: _skip_segment(ctx, y, t),
+        carry.y,
+        carry.t,
+    )
+    ts = ctx.ts
+    inside = jnp.where(carry.started, ts > carry.t, ts >= carry.t) & (ts <= t_end) & run
+    out = jnp.where(inside[:, None], obs, carry.out)
+    bits, solved = _validity_bits(ctx, row, topo, y_end, (holds, pending, run, fired, ok))
+    bits |= gate
+    # A run recorded to open when its tension settled: the wound must be above the opening
+    # level there (`simulate` arms the open stop at the gate and finds it crossed).
+    opened = _margins(ctx, y_end, topo, jnp.array([False, True]))[OPEN] < 0
+    bits |= jnp.where(run & solved & row["gate_opens"] & ~opened, INVALID.GATE, 0)
+    done = (run & fired) | (is_instant & holds)
+    t_close = jnp.where(row["closes"] & done & (bits == 0), t_end, carry.t_close)
+    event_time = jnp.where(done | (run & solved & ~row["expect_event"]), t_end, jnp.nan)
+    new = _Carry(
+        _apply_op(row, y_end), t_end, out, carry.started | run, t_close, carry.reason | bits
+    )
+    return new, (event_time, bits)
+
+
+def _finish(ctx: _Context, topo0, carry: _Carry, event_times, row_bits) -> ExactReplay:
+    """The replay's values after the last row: the samples after the run's end, the check of a
+    closure by a T1's jump, the row where the schedule broke."""
+    rec, ts = ctx.rec, ctx.ts
+    y, t_final, out, reason = carry.y, carry.t, carry.out, carry.reason
     # After the end of the run, the value at its end with the final topology (after the last
     # change: a collapsed wound measures zero).
     final_topo = eqx.tree_at(lambda tp: tp.wound, topo0, rec.final_wound)
@@ -335,7 +409,7 @@ def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> Exact
     out = jnp.where((after & (reason == 0))[:, None], final_obs[None, :], out)
     # A closure by a T1's jump: the measure after it must be below the closure level.
     jump_close = rec.closes[last] & (rec.op[last] == T1_OP)
-    bad_jump = jump_close & (reason == 0) & ~(final_obs[rec.k_measure] < levels[0])
+    bad_jump = jump_close & (reason == 0) & ~(final_obs[rec.k_measure] < ctx.levels[0])
     row_bits = row_bits.at[last].set(
         row_bits[last] | jnp.where(bad_jump, INVALID.NO_JUMP_CLOSURE, 0)
     )
@@ -346,7 +420,7 @@ def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> Exact
         t=ts,
         wound_area=out[:, 0],
         wound_perimeter=out[:, 1],
-        closure_time=jnp.where(reason == 0, t_close, jnp.nan),
+        closure_time=jnp.where(reason == 0, carry.t_close, jnp.nan),
         event_times=event_times,
         t_final=t_final,
         vertices=y.T,
@@ -354,6 +428,51 @@ def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> Exact
         reason=reason,
         failed_row=failed_row,
     )
+
+
+def _settled(lambda_w, dtype):
+    """When the tension settles (the open stop is armed), traced: `-inf` for a constant."""
+    if isinstance(lambda_w, AbstractTension):
+        return jnp.asarray(lambda_w.t_settled, dtype)
+    return jnp.full((), -jnp.inf, dtype)
+
+
+def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> ExactReplay:
+    """The replay: one `lax.scan` of `_row` over the schedule's rows, then `_finish`."""
+    rec = recorded
+    dtype = y0.dtype
+    topo0 = jax.tree_util.tree_map(lambda a: a[0], rec.topology)
+    # The outcome levels are relative to the initial measure: they move with the vertices.
+    m0 = wound_measures(y0, topo0)[rec.k_measure] if rec.watch_wound else jnp.ones((), dtype)
+    ctx = _Context(
+        rec=rec,
+        params=params,
+        ts=ts,
+        adjoint=adjoint,
+        levels=(rec.closure_ratio * m0, rec.open_ratio * m0, m0),
+        dt0=None if rec.dt0 is None else jnp.asarray(rec.dt0, dtype),
+        t_gate=_settled(params.lambda_w, dtype),
+    )
+    xs = dict(
+        topology={k: getattr(rec.topology, k) for k in TOPOLOGY_FIELDS},
+        kind=rec.kind,
+        target=rec.target,
+        expect_event=rec.expect_event,
+        watch=rec.watch,
+        gated=rec.gated,
+        gate_end=rec.gate_end,
+        gate_opens=rec.gate_opens,
+        op=rec.op,
+        verts=rec.verts,
+        l_new=rec.l_new,
+        closes=rec.closes,
+    )
+    nan = jnp.full((), jnp.nan, dtype)
+    out0 = jnp.full((ts.shape[0], 2), jnp.nan, dtype)
+    carry0 = _Carry(y0, jnp.zeros((), dtype), out0, jnp.array(False), nan,
+                    jnp.zeros((), jnp.int32))  # fmt: skip
+    carry, (event_times, row_bits) = jax.lax.scan(lambda c, row: _row(ctx, c, row), carry0, xs)
+    return _finish(ctx, topo0, carry, event_times, row_bits)
 
 
 # The trace counter (public equinox API) lets the tests check that runs with different numbers

@@ -1,300 +1,100 @@
-"""`fit`: gamma, p0, lambda_W (and time and length scales) from observed wound curves.
+"""`fit`: the model's parameters (and time and length scales) from observed wound curves.
 
-Least squares by optimistix's Levenberg-Marquardt on residuals `(y - m(t; theta)) / sigma`,
-with `m` the vertex model (the exact replay of a recorded `simulate`, `exact_replay`) or the
-mean field (`vmjax.theory.wound_perimeter_curve`). Parameters are fitted through positive or
-bounded transforms; standard errors and correlations come from the Jacobian at the optimum, and
-an identifiability report from the eigen-decomposition of `J^T J` in scaled parameters
-(`docs/inference.md`, "Fitting").
+Least squares by optimistix's Levenberg-Marquardt on residuals `(y - m(t; theta)) / sigma` (or
+relative ones), with `m` the vertex model (the exact replay of a recorded `simulate`,
+`exact_replay`) or the mean field (`vmjax.theory.wound_perimeter_curve`), a constant or ramped
+wound tension. Parameters are fitted through positive or bounded transforms; standard errors
+and correlations come from the Jacobian at the optimum, an identifiability report from the
+eigen-decomposition of `J^T J` in scaled parameters, profile likelihoods and a comparison of
+tensions on request (`docs/inference.md`, "Fitting"). The pieces: `_options` (the options, by
+concern), `_model` (the residuals over recordings), `_solver` (the stepped Levenberg-Marquardt
+loop), `_starts` (where the solves start), `_quality` (whether the end point describes the
+data), `_likelihood` (the noise model's likelihood, the criteria, the comparison), `_profile`
+(profile likelihoods), `_result` (the `FitResult`); here, the front that puts them together:
+the checks of the data against the options, the problem, the starts and the solves.
 """
 
 from __future__ import annotations
 
-import contextlib
+import dataclasses
+import inspect
 import math
 import os
-from typing import Any, Literal
+from dataclasses import dataclass, field
 
-import equinox as eqx
-import jax
-import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from .. import theory
-from .._domains import ArgumentError, check, check_params
-from ..dynamics import simulate
+from .._domains import ArgumentError, DataError, InputError, check_params
 from ..mesh import Tissue
-from ..physics import Params
-from ._data import FitData, load_data
-from ._exact import exact_replay
-from ._identify import Identifiability, identifiability
-from ._schedule import record
+from ._data import FitData, curve_starts, load_data, row_location
+from ._likelihood import comparison
+from ._model import (
+    FIT_PARAMETERS,
+    PARAMETER_DEFAULTS,
+    PER_CURVE,
+    POSITIVE,
+    RAMP_PARAMETERS,
+    Model,
+    Problem,
+    model_params,
+    offset_index,
+    scale_index,
+)
+from ._options import FitOptions, option_table, options_doc
+from ._quality import data_noise, misfit
+from ._result import FitResult, model_series, noise_weights, result
+from ._solver import SteppedLM
+from ._starts import (
+    START_BOX,
+    box,
+    curve_scales,
+    curve_shape,
+    design,
+    match_time,
+    pulled,
+    with_offsets,
+)
 
-__all__ = ["fit", "FitResult", "FIT_PARAMETERS"]
+__all__ = ["fit", "FitResult", "Setup"]
 
-#: Every parameter a fit may free, in the order of the parameter vector.
-FIT_PARAMETERS = ("gamma", "p0", "lambda_w", "k", "phi_w", "time_scale", "t_offset")
-_DEFAULTS = dict(gamma=1.429, p0=3.6, lambda_w=0.5, k=1.0, phi_w=1.0, time_scale=1.0, t_offset=0)
-_POSITIVE = {"gamma", "p0", "lambda_w", "k", "phi_w", "time_scale"}
-# A trial point where the recorded schedule does not hold gets this residual: Levenberg-
-# Marquardt rejects the step and shrinks its trust region, so that it stays where the replay
-# is the derivative of `simulate`.
-_OUTSIDE = 1e3
-# A solve stops when _STALL accepted steps together lowered its cost by less than _FTOL times
-# the residuals' variance: the estimates are then within ~1% of a standard error of where
-# more steps would take them.
-_FTOL = 1e-4
-_STALL = 5
-
-
-class _Problem(eqx.Module):
-    """The data and the fixed settings of one fit, as arrays (optimistix `args`)."""
-
-    t: jax.Array  # (n,) data times, sorted
-    y: jax.Array  # (n, k) observations (normalised if asked)
-    w: jax.Array  # (n, k) 1 / sigma
-    first: jax.Array  # (n,) the row of each curve's first observation
-    values: jax.Array  # (P,) natural values of every parameter (the fixed ones are used)
-    lo: jax.Array  # (P,) bounds (NaN: none)
-    hi: jax.Array
-    length: jax.Array  # the data's length unit per sqrt(A0) (1: model units)
-    mf: jax.Array  # mean field: n_cells, n_wound, rho, rho_w
-    names: tuple = eqx.field(static=True)  # the fitted parameters
-    measures: tuple = eqx.field(static=True)
-    normalise: bool = eqx.field(static=True)
-    model: str = eqx.field(static=True)
-
-
-@eqx.filter_jit
-def _natural(u, prob: _Problem):
-    """The full natural parameter vector from the fitted (transformed) coordinates `u`."""
-    theta = prob.values
-    for j, name in enumerate(prob.names):
-        i = FIT_PARAMETERS.index(name)
-        lo, hi = prob.lo[i], prob.hi[i]
-        bounded = jnp.isfinite(lo) & jnp.isfinite(hi)
-        if name in _POSITIVE:
-            free = jnp.exp(u[j])
-        else:
-            free = u[j]
-        box = jnp.where(bounded, lo + (hi - lo) * jax.nn.sigmoid(u[j]), free)
-        theta = theta.at[i].set(box)
-    return theta
+# The data's largest value may be this many times the model's initial wound perimeter (its
+# square for areas) at most, or its inverse at least: beyond, the data are in another unit.
+_SCALE_RATIO = 100.0
+# A relative noise's sigma is proportional to max(|m|, floor): floor = this times the largest
+# value of the measure (a closed wound's zeros would otherwise weigh infinitely).
+_REL_FLOOR = 0.01
+_N = len(FIT_PARAMETERS)
 
 
-def _free(theta: np.ndarray, names, lo, hi) -> np.ndarray:
-    """The transformed coordinates of natural values (host)."""
-    u = []
-    for name in names:
-        i = FIT_PARAMETERS.index(name)
-        v = float(theta[i])
-        if np.isfinite(lo[i]) and np.isfinite(hi[i]):
-            x = np.clip((v - lo[i]) / (hi[i] - lo[i]), 1e-9, 1 - 1e-9)
-            u.append(math.log(x / (1 - x)))
-        elif name in _POSITIVE:
-            u.append(math.log(max(v, 1e-12)))
-        else:
-            u.append(v)
-    return np.array(u)
+@dataclass
+class Setup:
+    """What one fit works with (host): the options, the data (its window), the tissue, the
+    mean field's sizes, the `Problem` and its row order, the `Model`, the labels of the fitted
+    coordinates and the natural parameter vector of the fixed values."""
 
-
-def _params(theta) -> Params:
-    g, p0, lam, k = (theta[FIT_PARAMETERS.index(n)] for n in ("gamma", "p0", "lambda_w", "k"))
-    return Params(gamma=g, p0=p0, lambda_w=lam, k=k)
-
-
-def _model_times(theta, prob: _Problem):
-    s = theta[FIT_PARAMETERS.index("time_scale")]
-    t0 = theta[FIT_PARAMETERS.index("t_offset")]
-    return jnp.maximum((prob.t - t0) / s, 0.0)
-
-
-def _meanfield_perimeter(ts, theta, mf):
-    """The mean-field wound perimeter at times `ts` (model units) at parameters `theta`, with
-    the sizes `mf = (n_cells, n_wound, rho, rho_w)`."""
-    n_cells, n_wound, rho, rho_w = mf
-    return theory.wound_perimeter_curve(
-        ts,
-        theta[FIT_PARAMETERS.index("p0")],
-        theta[FIT_PARAMETERS.index("lambda_w")],
-        gamma=theta[FIT_PARAMETERS.index("gamma")],
-        n_cells=n_cells,
-        n_wound=n_wound,
-        rho=rho,
-        rho_w=rho_w,
-        phi_w=theta[FIT_PARAMETERS.index("phi_w")],
-    )
-
-
-def _predict(theta, prob: _Problem, rec):
-    """Model values `(n, k)` at the data times (data units), and whether they are valid."""
-    ts = _model_times(theta, prob)
-    if prob.model == "vertex":
-        out = exact_replay(rec, _params(theta), ts)
-        series = {"perimeter": out.wound_perimeter, "area": out.wound_area}
-        valid = out.valid
-    else:
-        p = _meanfield_perimeter(ts, theta, prob.mf)
-        series = {"perimeter": p, "area": prob.mf[3] * p**2}
-        valid = jnp.array(True)
-    cols = []
-    for m in prob.measures:
-        v = series[m]
-        if prob.normalise:
-            v = v / v[prob.first]
-        else:
-            v = v * (prob.length if m == "perimeter" else prob.length**2)
-        cols.append(v)
-    return jnp.stack(cols, axis=-1), valid
-
-
-def _residuals_impl(u, args):
-    """`(r, ok)`: the weighted residuals at `u` and whether the replay was valid there (where
-    it is not, `r` is `_OUTSIDE` everywhere)."""
-    prob, rec = args
-    theta = _natural(u, prob)
-    m, valid = _predict(theta, prob, rec)
-    r = ((prob.y - m) * prob.w).reshape(-1)
-    ok = valid & jnp.all(jnp.isfinite(r))
-    return jnp.where(ok, r, _OUTSIDE), ok
-
-
-# Counted (public equinox API), so that the tests can check that a fit whose T1 count changes
-# between recordings does not retrace.
-_residuals = eqx.debug.assert_max_traces(_residuals_impl, max_traces=None)
-
-
-@eqx.filter_jit
-def _residuals_and_jacobian(u, args):
-    """`(r, dr/du)` in one forward-mode pass (one compilation serves the solver, the costs of
-    the re-recorded points and the Jacobian of the errors)."""
-
-    def f(v):
-        r, ok = _residuals(v, args)
-        return r, (r, ok)
-
-    jac, (r, ok) = jax.jacfwd(f, has_aux=True)(u)
-    return r, jac, ok
-
-
-def _evaluate(u, prob: _Problem, rec) -> tuple[np.ndarray, np.ndarray, bool]:
-    """`_residuals_and_jacobian` at `u` on the host CPU: numpy `(r, dr/du)` and the validity.
-
-    The fit's model always runs there: Levenberg-Marquardt reaches it through
-    `jax.pure_callback`, which runs on the host CPU, and every other evaluation (costs of
-    re-recorded points, the errors at the optimum) uses the same device so that one
-    compilation serves them all. One replay is a sequential, latency-bound computation; an
-    accelerator pays off for batches (`vmjax.sweep`)."""
-    with _on_host() as cpu:
-        r, jac, ok = _residuals_and_jacobian(jax.device_put(np.asarray(u), cpu), (prob, rec))
-        return np.asarray(r), np.asarray(jac), bool(ok)
-
-
-@contextlib.contextmanager
-def _on_host():
-    """JAX's default device set to the host CPU, as inside `jax.pure_callback`: the fit's
-    simulations and replays all run under it, so that each is compiled once (the default
-    device is part of JAX's compilation cache key)."""
-    cpu = jax.local_devices(backend="cpu")[0]
-    with jax.default_device(cpu):
-        yield cpu
-
-
-class FitResult(eqx.Module):
-    """What `fit` returns.
-
-    **Fields:**
-
-    - `model`: `"vertex"` or `"meanfield"`; `names`: the fitted parameters.
-    - `estimates`: `{name: value}` of the fitted parameters; `fixed`: the others used.
-    - `stderr`: `{name: standard error}` (`None` where the data do not determine it:
-      see `identifiability`); `correlation`: `(p, p)` correlations (NaN there);
-      `covariance`: `(p, p)` (pseudo-inverse on the determined directions).
-    - `residuals`: `(n, k)` `(y - m) / sigma` at the optimum; `cost`: half their sum of
-      squares; `sigma_scale`: the common residual scale used for the errors (1 when the
-      data give `sigma`; else `sqrt(RSS / (n - p))`).
-    - `status`: `"ok"` or why not; `converged`: whether Levenberg-Marquardt converged.
-    - `n_iterations`: solver steps over all restarts; `n_rerecords`: how often the vertex
-      model's schedule was recorded again with `simulate`; `n_starts`.
-    - `identifiability`: an `Identifiability` (eigenvalues of `J^T J` in scaled parameters,
-      the undetermined and the determined combinations).
-    - `data`: the `FitData` fitted (the window); `settings`: the units and options (JSON-able).
-    - `curve`: `{"t": ..., measure: ...}` the fitted model on a fine grid, in data units.
-    """
-
-    model: str
-    names: tuple
-    estimates: dict
-    fixed: dict
-    stderr: dict
-    correlation: np.ndarray
-    covariance: np.ndarray
-    residuals: np.ndarray
-    cost: float
-    sigma_scale: float
-    status: str
-    converged: bool
-    n_iterations: int
-    n_rerecords: int
-    n_starts: int
-    identifiability: Identifiability
+    opts: FitOptions
     data: FitData
-    settings: dict
-    curve: dict
+    tissue: Tissue | None
+    mf: np.ndarray
+    prob: Problem
+    order: np.ndarray
+    model: Model
+    values: np.ndarray
+    noise: str
+    mean_field: dict = field(default_factory=dict)  # the vertex start's mean-field estimates
 
-    def summary(self) -> dict[str, Any]:
-        """JSON-able: estimates, stderr, correlation, status, identifiability and the rest."""
-
-        def num(x):
-            return None if x is None or not np.isfinite(x) else float(x)
-
-        return {
-            "model": self.model,
-            "estimates": {k: float(v) for k, v in self.estimates.items()},
-            "stderr": {k: num(v) for k, v in self.stderr.items()},
-            "correlation": [[num(x) for x in row] for row in np.asarray(self.correlation)],
-            "parameters": list(self.names),
-            "fixed": {k: float(v) for k, v in self.fixed.items()},
-            "status": self.status,
-            "converged": self.converged,
-            "cost": float(self.cost),
-            "sigma_scale": float(self.sigma_scale),
-            "n_observations": int(self.residuals.size),
-            "n_iterations": self.n_iterations,
-            "n_rerecords": self.n_rerecords,
-            "n_starts": self.n_starts,
-            "identifiability": self.identifiability.summary(),
-            "settings": self.settings,
-        }
+    @property
+    def labels(self) -> tuple:
+        return self.prob.names
 
 
 def fit(
     data: FitData | str | os.PathLike,
     tissue: Tissue | None = None,
     *,
-    model: Literal["vertex", "meanfield"] = "vertex",
-    fit: tuple = ("p0", "lambda_w"),
-    fixed: dict | None = None,
-    start: dict | None = None,
-    n_starts: int = 1,
-    bounds: dict | None = None,
-    time_unit: str | None = None,
-    t_offset: float | Literal["fit"] | None = None,
-    cell_area: float | None = None,
-    normalise: bool = False,
-    t_start: float | None = None,
-    t_end: float | None = None,
-    n_cells: int | None = None,
-    n_wound: int | None = None,
-    rho: float | None = None,
-    rho_w: float | None = None,
-    rtol: float = 1e-8,
-    max_iterations: int = 200,
-    max_rerecords: int = 200,
-    seed: int = 0,
-    allow_unphysical: bool = False,
-    **simulate_kwargs,
+    options: FitOptions | None = None,
+    **keywords,
 ) -> FitResult:
     r"""Fit the model's parameters to observed wound perimeter and/or area curves.
 
@@ -306,134 +106,203 @@ def fit(
     the solver always sees the residuals of `simulate` itself.
     `model="meanfield"` uses the mean-field ODE (`vmjax.theory.wound_perimeter_curve`), whose
     friction `phi_w` only multiplies time: fix it (default 1) or fit it, never together with a
-    free time scale. The vertex fit starts from the mean-field fit unless `start` is given.
+    free time scale. The wound tension is constant (`lambda_w`) or a ramp (`vmjax.Ramp`:
+    `lambda_0`, `lambda_1`, `t_on`, `t_ramp`, each fitted or fixed; `tension="ramp"`).
 
-    Units: model times are in tau_mu and lengths in sqrt(A0). `time_unit` (e.g. `"s"`) says
-    the data's times are in another unit and frees `time_scale` (data time units per tau_mu);
-    `t_offset` shifts the model's t = 0 (the ablation) to that data time (`"fit"` frees it);
-    `cell_area` (the mean cell area in the data's length unit squared) converts lengths;
-    `normalise=True` divides each curve, and the model, by its first value in the window.
-    Samples after the model's wound has closed compare with its closed value: the measure at
-    closure (1/64 of the initial area by default, its perimeter then), or 0 after a collapse.
+    Starts: every fitted parameter not in `start` starts from the data (the time scale from
+    the curve's half-time, a ramp's rise from its recoil peak, the vertex model's p0 and
+    tensions from a mean-field fit); a start where the model fails is replaced by the next
+    (the mean field's estimates, a point pulled inwards, a space-filling design), and
+    `n_starts` solves are kept, the best winning (`FitResult.starts` lists them all).
+
+    Units: model times are in tau_mu and lengths in sqrt(A0). `time_unit` (`"s"`, `"min"` or
+    `"h"`) says the data's times are in another unit and frees `time_scale` (data time units
+    per tau_mu); `t_offset` puts the model's t = 0 (the ablation) at that data time (`"fit"`
+    frees it; `per_curve=("t_offset",)` frees one per curve, `("scale",)` a length scale per
+    curve); `cell_area` (the mean cell area in the data's length unit squared) converts
+    lengths; `normalise=True` divides each curve, and the model, by its first value in the
+    window. Samples after the model's wound has closed compare with its closed value: the
+    measure at closure (1/64 of the initial area by default, its perimeter then), or 0 after a
+    collapse. The noise is `noise="abs"` (a common sigma), `"rel"` (proportional to the
+    value) or the data's `sigma` column; its likelihood gives `log_likelihood`, AIC, AICc, BIC,
+    the profiles (`profile=(...)`, `FitResult.profile`) and the comparison of tensions
+    (`compare=("constant", "ramp")`).
+
+    The end point is checked: the residuals against the noise the data show (estimated from
+    neighbouring samples) and each estimate against its physical range and the bounds; a fit
+    that fails either says so in `status`, with `converged=False`.
 
     **Arguments:**
 
     - `data`: a `FitData` or the path of a CSV file (`load_data`).
     - `tissue`: the wounded `Tissue` of the vertex model (for the mean field, its sizes and
       isoperimetric ratios are read from it when given).
-    - `model`: `"vertex"` (default) or `"meanfield"`.
-    - `fit`: the parameters to fit, among `FIT_PARAMETERS` (`time_scale` and `t_offset` are
-      added by `time_unit` and `t_offset="fit"`).
-    - `fixed`: values of the parameters not fitted (defaults: gamma 1.429, k 1, phi_w 1).
-    - `start`: starting values (default: the mean-field fit for the vertex model, else
-      p0 = 3.6, lambda_W = 0.5); `n_starts`: restarts from perturbed starts (the best kept).
-    - `bounds`: `{name: (lo, hi)}` box constraints (through a sigmoid); parameters without
-      bounds that must be positive go through a logarithm.
-    - `time_unit`, `t_offset`, `cell_area`, `normalise`, `t_start`, `t_end`: as above.
-    - `n_cells`, `n_wound`, `rho`, `rho_w`: the mean field's sizes (default: from `tissue`,
-      else 225, 1 and the regular hexagon's ratio).
-    - `rtol`: the tolerance of the simulations and replays (derivatives need tighter ones than
-      values; `docs/inference.md`).
-    - `max_iterations`, `max_rerecords`: limits of each solve's steps and of the fit's
-      re-recordings (each costs one `simulate`).
-    - `allow_unphysical`: as for `simulate` (the starting point and the estimates).
-    - `**simulate_kwargs`: passed to `simulate` (e.g. `t1`, `l_min`).
+    - `options`: a `FitOptions` (every option below, grouped by concern); the keywords given
+      besides it override its values.
+    - `**keywords`: the options, flat, and the keyword arguments of `simulate` (e.g. `t1`,
+      `l_min`, `atol`) for every run of the vertex model:
 
-    **Returns:** a `FitResult`.
+    {options}
 
-    **Raises:** `ValueError` (an `ArgumentError` where it names an argument) for malformed
-    data, unknown parameters, fewer observations than parameters, a vertex fit without a
-    tissue, or bad options.
+    **Returns:** a `FitResult` (with `compare`, the preferred tension's, whose `comparison`
+    holds every one's criteria and fit).
+
+    **Raises:** `vmjax.DataError` for malformed data, data that cannot be fitted (fewer
+    observations than parameters, more than `max_observations`, sizes that are all zero or in
+    another unit than the model's, observations before the ablation); `vmjax.ArgumentError`
+    for an option outside its domain, unknown parameters, a vertex fit without a tissue.
     """
+    opts = FitOptions.create(options, **keywords)
     data = load_data(data) if not isinstance(data, FitData) else data
-    data = data.window(t_start, t_end)
-    names = _fitted_names(fit, time_unit, t_offset, model)
-    if data.n_residuals <= len(names):
-        raise ValueError(
-            f"{data.source}: {data.n_residuals} observations for {len(names)} parameters "
-            f"({', '.join(names)}): a fit needs more observations than parameters"
-        )
-    if model == "vertex" and not isinstance(tissue, Tissue):
-        raise ArgumentError("tissue", tissue, "a vertex-model fit needs the wounded tissue")
+    if opts.model.compare:
+        return _compare(data, tissue, opts)
+    setup = _setup(data, tissue, opts)
+    best, starts, n_iterations = _solve_starts(setup)
+    return result(setup, best, starts, n_iterations, all_failed=not _usable(best))
+
+
+def _usable(outcome) -> bool:
+    return bool(outcome.evaluated and not outcome.start_failed)
+
+
+def _describes(setup: Setup, outcome) -> bool:
+    """Whether a solve ended where its residuals are within `max_noise_ratio` of the noise the
+    data show (the quality check of the result, on the solver's own residuals)."""
+    limit = setup.opts.noise.max_noise_ratio
+    if not _usable(outcome) or limit is None:
+        return _usable(outcome)
+    prob = setup.prob
+    r = np.asarray(outcome.r).reshape(prob.y.shape)
+    if prob.noise == "rel":  # back to fractions of the value (the data's geometric mean)
+        big = np.maximum(np.abs(np.asarray(prob.y)), np.asarray(prob.floor))
+        r = r / float(np.exp(np.mean(np.log(big))))
+    noise = data_noise(prob.t, prob.y, noise_weights(prob), prob.first)
+    _, bad = misfit(r, noise, prob.measures, limit)
+    return bad is None and bool(outcome.converged)
+
+
+def _solve_starts(setup: Setup):
+    """Solves from the starts in turn (`docs/inference.md`, "Starts"): the data-driven (or
+    given) one first; unless it ends at a good fit (`n_starts` of them), the others (the mean
+    field's, one pulled inwards, a space-filling design) are screened by their cost, those
+    where the model fails are set aside, and the rest solved from the cheapest, until
+    `n_starts` good fits or `max_starts` solves. **Returns:** `(best, starts, n_iterations)`."""
+    opts = setup.opts
+    wanted = opts.starts.n_starts or (3 if setup.prob.model == "meanfield" else 1)
+    solver = SteppedLM(setup.model, opts.solver.max_iterations)
+    starts, best, n_iterations, n_good, n_solved = [], None, 0, 0, 0
+    candidates = _candidates(setup)
+
+    def solve(source, theta):
+        nonlocal best, n_iterations, n_good, n_solved
+        outcome = solver.solve(theta)
+        n_solved += 1
+        n_iterations += outcome.n_iterations
+        n_good += _describes(setup, outcome)
+        starts.append(_start_record(setup, source, theta, outcome))
+        key = (_usable(outcome), -outcome.cost)
+        if best is None or key > (_usable(best[0]), -best[0].cost):
+            best = (outcome, len(starts) - 1)
+
+    solve(*next(candidates))
+    if n_good < wanted and n_solved < opts.starts.max_starts:
+        screened = []
+        for source, theta in candidates:
+            cost, why = _screen(setup, theta)
+            if why is None:
+                screened.append((cost, len(screened), source, theta))
+            else:
+                starts.append(_failed_record(setup, source, theta, why))
+        for _, _, source, theta in sorted(screened):
+            if n_good >= wanted or n_solved >= opts.starts.max_starts:
+                break
+            solve(source, theta)
+    outcome, won = best
+    starts[won]["won"] = True
+    return outcome, starts, n_iterations
+
+
+def _screen(setup: Setup, theta) -> tuple[float, str | None]:
+    """The cost of the model at a start, or why the start fails there (one evaluation)."""
+    model = setup.model
+    model.start()
+    r, jac, ok = model.evaluate(model.to_u(theta))
+    if not ok:
+        return math.inf, f"the model cannot be evaluated at the start: {model.failures_seen[-1]}"
+    norms = np.linalg.norm(jac, axis=0)
+    dead = [n for n, c in zip(setup.labels, norms) if not c > 1e-12 * max(norms.max(), 1e-300)]
+    if dead:
+        return math.inf, f"the model does not respond to {', '.join(dead)} at the start"
+    return 0.5 * float(np.sum(r**2)), None
+
+
+def _signature():
+    """`fit`'s signature with every option a keyword of its own (for `help` and editors)."""
+    sig = inspect.signature(fit)
+    own = [p for p in sig.parameters.values() if p.kind != inspect.Parameter.VAR_KEYWORD]
+    options = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=f.default)
+               for name, (_, f) in option_table().items()]  # fmt: skip
+    rest = inspect.Parameter("simulate_kwargs", inspect.Parameter.VAR_KEYWORD)
+    return sig.replace(parameters=[*own, *options, rest])
+
+
+fit.__doc__ = fit.__doc__.replace("{options}", options_doc())
+fit.__signature__ = _signature()
+
+
+def _compare(data, tissue, opts: FitOptions) -> FitResult:
+    """Every tension of `compare` fitted to the same data (each with its own data-driven
+    start), and the preferred one's result with the comparison."""
+    fits = {}
+    for tension in opts.model.compare:
+        fits[tension] = fit(data, tissue, options=opts.for_tension(tension))
+    nested = ("constant", "ramp") if {"constant", "ramp"} <= set(fits) else None
+    table = comparison(fits, nested)
+    table["fits"] = fits
+    return dataclasses.replace(fits[table["preferred"]], comparison=table)
+
+
+# ------------------------------------------------------------------------------ the problem
+def _setup(data: FitData, tissue, opts: FitOptions) -> Setup:
+    """The checks of the data against the options, the problem, and the model."""
+    data = data.window(opts.data.t_start, opts.data.t_end)
+    names = opts.fitted_names()
+    if tissue is not None and not isinstance(tissue, Tissue):
+        raise ArgumentError("tissue", type(tissue).__name__, "must be a vmjax.Tissue")
+    if opts.model.model == "vertex" and tissue is None:
+        raise ArgumentError("tissue", None, "a vertex-model fit needs the wounded tissue")
     if tissue is not None and not tissue.has_wound:
         raise ArgumentError("tissue", "a tissue without a wound", "must have a wound")
-    values = dict(_DEFAULTS)
-    values.update(fixed or {})
-    if t_offset is not None and t_offset != "fit":
-        values["t_offset"] = float(t_offset)
-    lo, hi = _bounds(bounds)
-    mf = _meanfield_sizes(tissue, n_cells, n_wound, rho, rho_w)
-    prob = _problem(data, names, values, lo, hi, cell_area, normalise, model, mf)
-    opts = dict(rtol=float(rtol), atol=float(rtol) * 1e-2, **simulate_kwargs)
-    if start is None and model == "vertex" and {"p0", "lambda_w"} & set(names):
-        start = _meanfield_start(data, tissue, names, values, bounds, mf, time_unit, t_offset,
-                                 cell_area, normalise)  # fmt: skip
-    theta0 = np.array([values[n] if start is None or n not in start else start[n]
-                       for n in FIT_PARAMETERS], dtype=np.float64)  # fmt: skip
-    for n in names:
-        if start is None or n not in start:
-            theta0[FIT_PARAMETERS.index(n)] = values[n]
-    check_params(_params(theta0), allow_unphysical)
-    runner = _Runner(prob, tissue, opts, max_iterations, max_rerecords)
-    rng = np.random.default_rng(seed)
-    best = None
-    for k in range(max(1, int(n_starts))):
-        th = theta0.copy()
-        if k:
-            for n in names:
-                i = FIT_PARAMETERS.index(n)
-                th[i] = th[i] * (1 + 0.15 * rng.standard_normal()) if n in _POSITIVE else th[i]
-        outcome = runner.solve(th)
-        if best is None or outcome["cost"] < best["cost"]:
-            best = outcome
-    return _result(runner, best, data, names, values, model, n_starts,
-                   dict(time_unit=time_unit, cell_area=cell_area, normalise=normalise,
-                        t_offset=t_offset, t_start=t_start, t_end=t_end, rtol=rtol,
-                        meanfield=dict(zip(("n_cells", "n_wound", "rho", "rho_w"),
-                                           map(float, mf)))))  # fmt: skip
-
-
-def _fitted_names(fit, time_unit, t_offset, model) -> tuple:
-    names = list(fit)
-    for n in names:
-        if n not in FIT_PARAMETERS:
-            raise ArgumentError("fit", n, f"must name parameters among {list(FIT_PARAMETERS)}")
-    if len(set(names)) != len(names):
-        raise ArgumentError("fit", names, "names a parameter twice")
-    if time_unit is not None and "time_scale" not in names:
-        names.append("time_scale")
-    if t_offset == "fit" and "t_offset" not in names:
-        names.append("t_offset")
-    if model not in ("vertex", "meanfield"):
-        raise ArgumentError("model", model, "must be 'vertex' or 'meanfield'")
-    if model == "vertex" and "phi_w" in names:
-        raise ArgumentError("fit", "phi_w", "is a parameter of the mean field only")
-    if model == "meanfield" and "k" in names:
-        raise ArgumentError("fit", "k", "is not a parameter of the mean field")
-    if "phi_w" in names and "time_scale" in names:
+    noise = opts.noise.noise
+    if data.sigma is not None and noise is not None:
         raise ArgumentError(
-            "fit",
-            "phi_w and time_scale",
-            "only their ratio is determined (phi_w multiplies time): fix one",
+            "noise", noise, "the data give a sigma column: their sigmas are the noise (drop one)"
         )
-    if not names:
-        raise ArgumentError("fit", names, "names no parameter")
-    return tuple(names)
+    noise = noise or ("given" if data.sigma is not None else "abs")
+    n_curves = len(data.curve_names)
+    values = dict(PARAMETER_DEFAULTS)
+    values.update(opts.model.fixed or {})
+    if opts.data.t_offset not in (None, "fit"):
+        values["t_offset"] = float(opts.data.t_offset)
+    theta = np.array([values[n] for n in FIT_PARAMETERS] + [values["t_offset"], 1.0] * n_curves)
+    labels, index = list(names), [FIT_PARAMETERS.index(n) for n in names]
+    for base in PER_CURVE:
+        if base in opts.data.per_curve:
+            for c, label in enumerate(data.curve_names):
+                labels.append(f"{base}[{label or c}]")
+                index.append(offset_index(c) if base == "t_offset" else scale_index(c))
+    mf = _meanfield_sizes(tissue, opts.model)
+    _check_data(data, labels, values, opts, mf)
+    prob, order = _problem(data, tuple(labels), tuple(index), theta, opts, mf, noise)
+    rtol = opts.model.rtol
+    simulate_options = {"atol": rtol * 1e-2, **opts.simulate, "rtol": rtol}
+    model = Model(prob, tissue, simulate_options, opts.solver.max_rerecords)
+    return Setup(opts, data, tissue, mf, prob, order, model, theta, noise)
 
 
-def _bounds(bounds):
-    lo = np.full(len(FIT_PARAMETERS), np.nan)
-    hi = np.full(len(FIT_PARAMETERS), np.nan)
-    for name, (a, b) in (bounds or {}).items():
-        if name not in FIT_PARAMETERS:
-            raise ArgumentError("bounds", name, f"must name parameters among {FIT_PARAMETERS}")
-        if not (np.isfinite(a) and np.isfinite(b) and a < b):
-            raise ArgumentError("bounds", (a, b), f"for {name} must be two increasing numbers")
-        lo[FIT_PARAMETERS.index(name)], hi[FIT_PARAMETERS.index(name)] = a, b
-    return lo, hi
-
-
-def _meanfield_sizes(tissue, n_cells, n_wound, rho, rho_w) -> np.ndarray:
+def _meanfield_sizes(tissue, opts) -> np.ndarray:
+    """The mean field's `(n_cells, n_wound, rho, rho_w)`: the options', else the tissue's, else
+    225 cells, a one-cell wound and the regular hexagon's ratio."""
     if tissue is not None:
         n_c = tissue.n_cells + tissue.n_wound_cells
         n_w = max(tissue.n_wound_cells, 1)
@@ -441,322 +310,422 @@ def _meanfield_sizes(tissue, n_cells, n_wound, rho, rho_w) -> np.ndarray:
         r_w = float(theory.polygon_rho(tissue.vertices[list(tissue.wound)]))
     else:
         n_c, n_w, r, r_w = 225, 1, float(theory.regular_polygon_rho(6)), None
-    n_c = n_c if n_cells is None else check("n_cells", n_cells)
-    n_w = n_w if n_wound is None else check("n_wound", n_wound)
-    r = r if rho is None else float(rho)
-    r_w = (r if r_w is None else r_w) if rho_w is None else float(rho_w)
+    n_c = n_c if opts.n_cells is None else opts.n_cells
+    n_w = n_w if opts.n_wound is None else opts.n_wound
+    r = r if opts.rho is None else opts.rho
+    r_w = (r if r_w is None else r_w) if opts.rho_w is None else opts.rho_w
     return np.array([n_c, n_w, r, r_w], dtype=np.float64)
 
 
-def _problem(data, names, values, lo, hi, cell_area, normalise, model, mf) -> _Problem:
-    order = np.lexsort((data.curve, data.t))  # sorted times (exact_replay samples in order)
+def _check_data(data: FitData, names, values, opts: FitOptions, mf) -> None:
+    """What a fit needs of its data beyond a well-formed file: enough observations and not too
+    many, sizes that are not all zero and in the model's units, no observation before the
+    ablation (`docs/inference.md`, "Data")."""
+    src = data.source
+    if data.n_residuals <= len(names):
+        raise DataError(
+            f"{src}: {data.n_residuals} observations for {len(names)} parameters "
+            f"({', '.join(names)}): a fit needs more observations than parameters"
+        )
+    limit = opts.data.max_observations
+    if data.n > limit:
+        k = math.ceil(data.n / limit)
+        raise DataError(
+            f"{src}: {data.n} observations in the fit window, more than the {limit} a fit takes "
+            f"(max_observations): subsample the curve (every {k}th row keeps "
+            f"{math.ceil(data.n / k)}) or fit a shorter window (t_start, t_end)"
+        )
+    for m, v in data.values.items():
+        if not np.any(v > 0):
+            raise DataError(
+                f"{src}: every {m} value in the fit window is 0: a wound closed throughout "
+                "leaves nothing to fit"
+            )
+    if opts.data.t_offset != "fit" and "t_offset" not in opts.data.per_curve:
+        t0 = values["t_offset"]
+        if np.all(data.t < t0):
+            raise ArgumentError(
+                "t_offset",
+                t0,
+                f"is after every observation (the last at t = {data.t.max():g} in {src}): the "
+                "ablation, the model's t = 0, must come before the data",
+            )
+        before = np.flatnonzero(data.t < t0)
+        if before.size:
+            i = int(before[0])
+            raise DataError(
+                f"{row_location(data, i, 't')}: t = {data.t[i]:g} is before the ablation (the "
+                f"model's t = 0, at data time {t0:g}), where the model has no wound: fit a window "
+                "that starts after it (t_start), or place the ablation (t_offset)"
+            )
+    if not opts.data.normalise and "scale" not in opts.data.per_curve:
+        _check_scale(data, opts, mf)
+
+
+def _check_scale(data: FitData, opts: FitOptions, mf) -> None:
+    """The data's sizes against the model's initial wound, in the data's units: a ratio beyond
+    `_SCALE_RATIO` means the data are in another unit than the model's."""
+    length = 1.0 if opts.data.cell_area is None else math.sqrt(opts.data.cell_area)
+    p_init = math.sqrt(mf[1] / mf[3])
+    unit = "sqrt(A0)" if opts.data.cell_area is None else "data units"
+    for m, v in data.values.items():
+        power = 1 if m == "perimeter" else 2
+        init = (p_init * length) ** power if m == "perimeter" else mf[1] * length**2
+        ratio = float(np.max(v)) / init
+        if ratio > _SCALE_RATIO**power or ratio < _SCALE_RATIO**-power:
+            raise DataError(
+                f"{data.source}: the largest {m} ({np.max(v):g}) is {ratio:.3g} times the "
+                f"model's initial wound {m} ({init:.3g} {unit}{'^2' * (power - 1)}): the data "
+                "are in another unit; give the mean cell area in the data's units (cell_area) "
+                "or normalise the curves (normalise)"
+            )
+
+
+def _problem(data: FitData, labels, index, theta, opts: FitOptions, mf, noise):
+    """The `Problem` (rows sorted by time: `exact_replay` samples in order) and that order."""
+    import jax.numpy as jnp
+
+    order = np.lexsort((data.curve, data.t))
     t = data.t[order]
     measures = tuple(m for m in ("perimeter", "area") if m in data.values)
     y = np.stack([data.values[m][order] for m in measures], axis=-1)
     sig = (
         np.ones_like(y) if data.sigma is None else np.repeat(data.sigma[order, None], y.shape[1], 1)
     )
-    curve = data.curve[order]
-    first = np.array([np.flatnonzero(curve == c)[np.argmin(t[curve == c])] for c in curve])
-    if normalise:
-        if np.any(y[first] <= 0):
-            raise ValueError(f"{data.source}: cannot normalise a curve whose first value is 0")
+    first = curve_starts(data.curve[order], t)
+    if opts.data.normalise:
+        zero = np.flatnonzero(np.any(y[first] <= 0, axis=1))
+        if zero.size:
+            i = int(order[first[zero[0]]])
+            raise DataError(
+                f"{row_location(data, i)}: cannot normalise a curve whose first value is 0"
+            )
         # Given sigmas scale with their curve; without them the residuals are unit-weighted.
         y0 = y[first]
         y = y / y0
         sig = sig / y0 if data.sigma is not None else np.ones_like(y)
-    length = 1.0
-    if cell_area is not None:
-        length = math.sqrt(check("cell_area", cell_area))
-    return _Problem(
+    length = 1.0 if opts.data.cell_area is None else math.sqrt(opts.data.cell_area)
+    lo = np.full(theta.size, np.nan)
+    hi = np.full(theta.size, np.nan)
+    for name, (a, b) in (opts.model.bounds or {}).items():
+        lo[FIT_PARAMETERS.index(name)], hi[FIT_PARAMETERS.index(name)] = a, b
+        if name == "t_offset":  # bounds every curve's own offset too
+            lo[_N::2], hi[_N::2] = a, b
+    positive = tuple(label.split("[")[0] in POSITIVE for label in labels)
+    prob = Problem(
         t=jnp.asarray(t),
         y=jnp.asarray(y),
         w=jnp.asarray(1.0 / sig),
         first=jnp.asarray(first),
-        values=jnp.asarray([float(values[n]) for n in FIT_PARAMETERS]),
+        curve=jnp.asarray(data.curve[order]),
+        values=jnp.asarray(theta),
         lo=jnp.asarray(lo),
         hi=jnp.asarray(hi),
         length=jnp.asarray(length),
         mf=jnp.asarray(mf),
-        names=tuple(names),
+        floor=jnp.asarray(_REL_FLOOR * np.max(np.abs(y), axis=0)),
+        index=tuple(int(i) for i in index),
+        positive=positive,
+        names=tuple(labels),
+        n_curves=len(data.curve_names),
+        per_curve=tuple(opts.data.per_curve),
         measures=measures,
-        normalise=bool(normalise),
-        model=model,
+        normalise=bool(opts.data.normalise),
+        model=opts.model.model,
+        tension=opts.tension(),
+        noise=noise,
+    )
+    return prob, order
+
+
+# ------------------------------------------------------------------------------ the starts
+def _start_record(setup: Setup, source: str, theta, outcome) -> dict:
+    """One tried start, for `FitResult.starts`: where it came from, its values, and what its
+    solve gave."""
+    labels, index = setup.labels, setup.prob.index
+    return dict(
+        source=source,
+        start={n: float(theta[i]) for n, i in zip(labels, index)},
+        estimates={n: float(outcome.theta[i]) for n, i in zip(labels, index)},
+        cost=float(outcome.cost) if outcome.evaluated else None,
+        status=outcome.status,
+        converged=bool(outcome.converged),
+        failed=bool(outcome.start_failed or not outcome.evaluated),
+        n_iterations=int(outcome.n_iterations),
+        won=False,
     )
 
 
-def _meanfield_start(data, tissue, names, values, bounds, mf, time_unit, t_offset, cell_area,
-                     normalise) -> dict:  # fmt: skip
-    """The vertex fit's start: a quick mean-field fit of the same parameters (phi_w fixed to 1
-    unless time is free, then fitted in its place)."""
-    mf_names = tuple(n for n in names if n in ("gamma", "p0", "lambda_w"))
-    if time_unit is None and "time_scale" not in names:
-        mf_names = (*mf_names, "phi_w")
-    try:
-        res = fit(
-            data,
-            tissue,
-            model="meanfield",
-            fit=mf_names,
-            fixed={k: v for k, v in values.items() if k not in mf_names},
-            bounds=bounds,
-            time_unit=time_unit,
-            t_offset=t_offset,
-            cell_area=cell_area,
-            normalise=normalise,
-            n_cells=int(mf[0]),
-            n_wound=int(mf[1]),
-            rho=float(mf[2]),
-            rho_w=float(mf[3]),
-            allow_unphysical=True,
-        )
-    except (ValueError, RuntimeError):
-        return {}
-    est = dict(res.estimates)
-    est.pop("phi_w", None)
-    # Keep a start inside the physical range and the vertex model's reach.
-    est = {k: v for k, v in est.items() if np.isfinite(v)}
-    if "p0" in est:
-        est["p0"] = float(np.clip(est["p0"], 2.5, 4.5))
-    if "lambda_w" in est:
-        est["lambda_w"] = float(np.clip(est["lambda_w"], 1e-3, 10.0))
-    return est
+def _failed_record(setup: Setup, source: str, theta, why: str) -> dict:
+    """A start set aside at the screening (the model fails there): not solved."""
+    labels, index = setup.labels, setup.prob.index
+    return dict(source=source, start={n: float(theta[i]) for n, i in zip(labels, index)},
+                estimates=None, cost=None, status=why, converged=False, failed=True,
+                n_iterations=0, won=False)  # fmt: skip
 
 
-class _Runner:
-    """Levenberg-Marquardt solves over the model's residuals, which for the vertex model are
-    those of `simulate` itself, evaluated through the exact replay of a recording."""
-
-    def __init__(self, prob: _Problem, tissue, opts, max_iterations, max_rerecords):
-        self.prob, self.tissue, self.opts = prob, tissue, opts
-        self.max_iterations, self.max_rerecords = int(max_iterations), int(max_rerecords)
-        self.n_rerecords = 0
-        self.n_iterations = 0
-        self.failures: list[str] = []  # why the model could not be evaluated (distinct)
-        self.failures_seen: list[str] = []  # every such evaluation
-        # Tolerances on the (log) parameters: 1e-6 relative is far below any standard error.
-        self.solver = optx.LevenbergMarquardt(rtol=1e-6, atol=1e-6)
-        self.rec = None
-        self.costs: dict[bytes, float] = {}  # the cost at each point the solver evaluated
-        self._fn = self._residual_fn()
-        bound = dict(fn=self._fn, args=None, options={}, tags=frozenset())
-        self._step = eqx.filter_jit(eqx.Partial(self.solver.step, **bound))
-        self._terminate = eqx.filter_jit(eqx.Partial(self.solver.terminate, **bound))
-
-    def t_max(self, theta) -> float:
-        """The simulations' end: past the last observation (in model time), by half."""
-        s = float(theta[FIT_PARAMETERS.index("time_scale")])
-        t0 = float(theta[FIT_PARAMETERS.index("t_offset")])
-        t_model = (float(np.max(np.asarray(self.prob.t))) - t0) / s
-        return float(f"{max(1.5 * t_model, 0.5):.3g}")
-
-    def record(self, theta):
-        if self.prob.model != "vertex":
-            return None
-        with _on_host():
-            result = simulate(
-                self.tissue, _params(theta), self.t_max(theta), allow_unphysical=True, **self.opts
+def _given(setup: Setup) -> tuple[np.ndarray, set]:
+    """The fixed values with the given start put in, and the labels it gives (a per-curve
+    parameter by its base name gives every curve's)."""
+    theta = setup.values.copy()
+    given = setup.opts.starts.start or {}
+    labels, index = setup.labels, setup.prob.index
+    fitted = set(labels) | {n.split("[")[0] for n in labels}
+    named = set()
+    for key, v in given.items():
+        if key not in fitted:
+            raise ArgumentError(
+                "start", key, f"is not fitted (the fitted are {', '.join(labels)}): fix it instead"
             )
-        if result.outcome == "failed":
-            raise RuntimeError(f"the vertex model failed at the fit's parameters: {result.status}")
-        return record(result, capacity=None)
-
-    def evaluate(self, u) -> tuple[np.ndarray, np.ndarray, bool]:
-        """`(r, dr/du, ok)` of `simulate` at `u`: the replay of the current recording where its
-        schedule of events holds there, else of a new recording made at `u` (at most
-        `max_rerecords` of them in a fit; past that, or where the model fails, `ok` is False
-        and the residuals are `_OUTSIDE`, which the solver rejects)."""
-        u = np.asarray(u, dtype=np.float64)
-        if self.rec is not None or self.prob.model != "vertex":
-            r, jac, ok = _evaluate(u, self.prob, self.rec)
-            if ok or self.prob.model != "vertex":
-                return r, jac, ok
-        if self.n_rerecords >= self.max_rerecords:
-            note = f"the schedule kept changing: no new recording after {self.max_rerecords}"
-            self.failures_seen.append(note)
-            if note not in self.failures:
-                self.failures.append(note)
-            return np.full(self.prob.y.size, _OUTSIDE), np.zeros((self.prob.y.size, u.size)), False
-        try:
-            rec = self.record(np.asarray(_natural(jnp.asarray(u), self.prob)))
-        except (RuntimeError, ValueError) as e:  # the model fails or leaves its domain there
-            self.failures_seen.append(str(e))
-            if str(e) not in self.failures:
-                self.failures.append(str(e))
-            return np.full(self.prob.y.size, _OUTSIDE), np.zeros((self.prob.y.size, u.size)), False
-        self.n_rerecords += self.rec is not None  # a start's first recording is not counted
-        self.rec = rec
-        return _evaluate(u, self.prob, rec)
-
-    def _residual_fn(self):
-        """The residuals as Levenberg-Marquardt sees them: each evaluation runs `evaluate`
-        (values and forward-mode Jacobian in one compiled program, about 1.2 replays, and a
-        new recording where the schedule moved) through `jax.pure_callback`, behind a
-        `jax.custom_jvp` whose tangent is that Jacobian. optimistix then compiles only its own
-        loop around the model, which is compiled once; and the solver sees one function, the
-        residuals of `simulate`, whichever recording computed them (`docs/inference.md`,
-        "Fitting")."""
-        n_res, n_par = int(self.prob.y.size), len(self.prob.names)
-        shapes = (
-            jax.ShapeDtypeStruct((n_res,), jnp.float64),
-            jax.ShapeDtypeStruct((n_res, n_par), jnp.float64),
-        )
-
-        def host(u):
-            r, jac, _ = self.evaluate(u)
-            self.costs[np.asarray(u, dtype=np.float64).tobytes()] = 0.5 * float(np.sum(r**2))
-            return r, jac
-
-        @jax.custom_jvp
-        def model(u):
-            return jax.pure_callback(host, shapes, u)[0]
-
-        @model.defjvp
-        def model_jvp(primals, tangents):
-            (u,), (du,) = primals, tangents
-            r, jac = jax.pure_callback(host, shapes, u)
-            return r, jac @ du
-
-        return lambda u, args: (model(u), None)  # (residuals, aux) as the solvers take them
-
-    def solve(self, theta0) -> dict:
-        """One Levenberg-Marquardt solve from `theta0`, stepped from Python (optimistix's
-        `init` / `step` / `terminate`) so that it also stops once the cost no longer falls:
-        along a combination the data do not determine the cost is flat to rounding, and
-        optimistix's own test (both the step and the change of the residuals below 1e-6)
-        would let the solver crawl along it for hundreds of steps. The solve stops at the
-        first of: optimistix's test; the last `_STALL` accepted steps together lowering the
-        cost by less than `_FTOL` of the residuals' variance; `max_iterations` steps."""
-        prob = self.prob
-        theta = np.asarray(theta0, dtype=np.float64)
-        u = jnp.asarray(_free(theta, prob.names, np.asarray(prob.lo), np.asarray(prob.hi)))
-        self.rec = None
-        self.failures, self.failures_seen = [], []
-        solver, fn, options, tags = self.solver, self._fn, {}, frozenset()
-        f_struct = jax.ShapeDtypeStruct((int(prob.y.size),), jnp.float64)
-        state = solver.init(fn, u, None, options, f_struct, None, tags)
-        done, result = self._terminate(y=u, state=state)
-        self.costs = {}
-        costs = [0.5 * float(np.sum(self.evaluate(u)[0] ** 2))]  # of the accepted points
-        failed = [len(self.failures_seen)]  # failed evaluations up to each accepted point
-        stalled = blocked = False
-        # cost * 2 / (n - p) is the residuals' variance s^2: a decrease below _FTOL s^2
-        # moves the estimates by ~sqrt(_FTOL) of a standard error.
-        stall = _FTOL * 2 / max(int(prob.y.size) - len(prob.names), 1)
-        n = 0
-        while not bool(done) and n < self.max_iterations:
-            u_prev = np.asarray(u)
-            u, state, _ = self._step(y=u, state=state)
-            done, result = self._terminate(y=u, state=state)
-            n += 1
-            if np.array_equal(np.asarray(u), u_prev):  # rejected: the damping grows
-                continue
-            costs.append(self.costs.get(np.asarray(u).tobytes(), costs[-1]))
-            failed.append(len(self.failures_seen))
-            if len(costs) > _STALL and costs[-1 - _STALL] - costs[-1] <= stall * costs[-1]:
-                stalled = True
-                break
-        self.n_iterations += n
-        u = np.asarray(u)
-        r, jac, ok = self.evaluate(u)
-        # Stuck against parameters where the model fails (cells fold, say) rather than at a
-        # minimum: the recent steps were cut short by such points, and a Gauss-Newton step
-        # would still lower the cost by more than 1e-6 of it.
-        k = min(_STALL, len(failed) - 1)
-        if k > 0 and failed[-1] - failed[-1 - k] >= k:
-            g = jac.T @ r
-            predicted = 0.5 * float(g @ (np.linalg.pinv(jac.T @ jac) @ g))
-            blocked = predicted > 1e-6 * 0.5 * float(np.sum(r**2))
-        converged = not blocked and (stalled or (bool(done) and result == optx.RESULTS.successful))
-        status = "ok"
-        if blocked:
-            status = ("stopped at the edge of the parameters where the model can be evaluated, "
-                      f"not at a minimum: {self.failures_seen[-1]}")  # fmt: skip
-        elif not converged:
-            why = optx.RESULTS[result] if bool(done) else f"{self.max_iterations} steps reached"
-            status = f"Levenberg-Marquardt did not converge: {why}"
-        if not ok:
-            status = "the model cannot be evaluated at the optimum: " + "; ".join(self.failures)
-        theta = np.asarray(_natural(jnp.asarray(u), prob))
-        cost = 0.5 * float(np.sum(r**2))
-        return dict(u=u, theta=theta, rec=self.rec, r=r, jac=jac, cost=cost, status=status,
-                    converged=converged and ok)  # fmt: skip
+        bounds = (setup.opts.model.bounds or {}).get(key)
+        if bounds and not bounds[0] < v < bounds[1]:
+            raise ArgumentError("start", v, f"for {key} must lie inside its bounds {bounds}")
+        for label, i in zip(labels, index):
+            if label == key or label.split("[")[0] == key and "[" in label:
+                theta[i] = v
+                named.add(label)
+    check_params(model_params(theta, setup.prob.tension), setup.opts.model.allow_unphysical)
+    return theta, named
 
 
-def _result(runner, best, data, names, values, model, n_starts, settings) -> FitResult:
-    prob, u = runner.prob, jnp.asarray(best["u"])
-    r, j_u = best["r"], best["jac"]
-    theta = np.asarray(best["theta"])
-    # d theta / d u of each fitted coordinate, to put the Jacobian in natural units.
-    dtheta = np.asarray(jax.jacfwd(lambda v: _natural(v, prob))(u))
-    idx = [FIT_PARAMETERS.index(n) for n in names]
-    j = j_u @ np.linalg.pinv(dtheta[idx, :])
-    n_obs, p = r.size, len(names)
-    given_sigma = data.sigma is not None
-    s2 = 1.0 if given_sigma else float(np.sum(r**2) / max(n_obs - p, 1))
-    est = theta[idx]
-    report = identifiability(j, est, names, s2)
-    cov = report.covariance
-    se = {n: (None if report.undetermined_parameter[i] else float(np.sqrt(cov[i, i])))
-          for i, n in enumerate(names)}  # fmt: skip
-    d = np.sqrt(np.clip(np.diag(cov), 0, None))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(d, d)
-    corr[np.asarray(report.undetermined_parameter), :] = np.nan
-    corr[:, np.asarray(report.undetermined_parameter)] = np.nan
-    status = best["status"]
-    if report.undetermined:
-        status = (status + "; " if status != "ok" else "") + report.undetermined[0]["text"]
-        status = status if best["status"] != "ok" else "ok: " + report.undetermined[0]["text"]
-    return FitResult(
-        model=model,
-        names=tuple(names),
-        estimates={n: float(v) for n, v in zip(names, est)},
-        fixed={n: float(theta[FIT_PARAMETERS.index(n)]) for n in FIT_PARAMETERS if n not in names},
-        stderr=se,
-        correlation=corr,
-        covariance=cov,
-        residuals=r.reshape(-1, len(prob.measures)),
-        cost=0.5 * float(np.sum(r**2)),
-        sigma_scale=float(np.sqrt(s2)),
-        status=status,
-        converged=best["converged"],
-        n_iterations=runner.n_iterations,
-        n_rerecords=runner.n_rerecords,
-        n_starts=int(n_starts),
-        identifiability=report,
-        data=data,
-        settings=settings,
-        curve=_curve(runner, theta, data),
+def _first_curve(setup: Setup):
+    """The rows of the first curve with three samples or more (sorted), for the shape."""
+    prob = setup.prob
+    curve = np.asarray(prob.curve)
+    for c in range(prob.n_curves):
+        rows = np.flatnonzero(curve == c)
+        if rows.size >= 3:
+            return rows
+    return np.flatnonzero(curve == curve[0])
+
+
+def _series_fn(setup: Setup):
+    """The model's first measure at model times, as `match_time` takes it (`None` where the
+    model fails)."""
+    measure = setup.prob.measures[0]
+
+    def series(theta, tau):
+        values, failure, _ = model_series(setup.model, theta, tau, t_max=float(tau[-1]))
+        return None if failure else values[measure]
+
+    return series
+
+
+def _time_start(setup: Setup, theta, named: set, ramp_times=None) -> tuple[np.ndarray, bool]:
+    """The data-driven time scale, offset and ramp times (those not given), and each curve's
+    scale (`per_curve`); and whether the time scale was matched (True if it is not fitted)."""
+    prob = setup.prob
+    labels = set(setup.labels)
+    rows = _first_curve(setup)
+    t = np.asarray(prob.t)[rows]
+    y = np.asarray(prob.y)[rows, 0]
+    shape = curve_shape(t, y)
+    i0 = FIT_PARAMETERS.index("t_offset")
+    offset_free = ("t_offset" in labels and "t_offset" not in named) or any(
+        n.startswith("t_offset[") and n not in named for n in labels
     )
+    if offset_free:  # one frame before the first sample
+        theta[i0] = t[0] - (t[1] - t[0] if t.size > 1 else 0.0)
+        theta = with_offsets(theta, theta[i0], prob.n_curves)
+    fit_scale = "time_scale" in labels and "time_scale" not in named
+    ramp = tuple(n for n in ("t_on", "t_ramp") if n in labels and n not in named)
+    matched = True
+    if fit_scale or ramp:
+        theta, matched = match_time(
+            theta,
+            shape,
+            _series_fn(setup),
+            fit_scale=fit_scale,
+            ramp=ramp,
+            t0=float(theta[i0]),
+            ramp_times=ramp_times,
+        )
+    if any(n.startswith("scale[") and n not in named for n in labels):
+        theta = _scale_start(setup, theta)
+    return theta, matched or not fit_scale
 
 
-def _curve(runner, theta, data) -> dict:
-    """The fitted model on a fine grid of data times (data units), for figures."""
-    prob = runner.prob
-    t_lab = np.linspace(float(data.t.min()), float(data.t.max()), 200)
+def _scale_start(setup: Setup, theta) -> np.ndarray:
+    """Each curve's scale from the ratio of its first value to the model's there."""
+    prob = setup.prob
+    first = np.asarray(prob.first)
+    curve = np.asarray(prob.curve)
+    t = np.asarray(prob.t)
+    rows = [int(np.flatnonzero(curve == c)[0]) for c in range(prob.n_curves)]
     s = theta[FIT_PARAMETERS.index("time_scale")]
+    t0 = [theta[offset_index(c)] if "t_offset" in prob.per_curve else
+          theta[FIT_PARAMETERS.index("t_offset")] for c in range(prob.n_curves)]  # fmt: skip
+    tau = np.array([max((t[first[r]] - t0[c]) / s, 0.0) for c, r in enumerate(rows)])
+    ts = np.unique(tau)
+    values, failure, _ = model_series(setup.model, theta, ts, t_max=max(float(ts[-1]), 0.5))
+    if failure:
+        return theta
+    m = values[prob.measures[0]][np.searchsorted(ts, tau)]
+    unit = float(prob.length) ** (2 if prob.measures[0] == "area" else 1)
+    y_first = np.asarray(prob.y)[[first[r] for r in rows], 0]
+    return curve_scales(theta, prob, m * unit, y_first, prob.n_curves)
+
+
+def _meanfield_prefit(setup: Setup, theta, named: set) -> dict:
+    """The vertex start's mean-field fit of the same parameters (phi_w fitted in place of the
+    time scale when time is not free), its estimates kept inside the vertex model's reach; the
+    ramp's times as durations in data units."""
+    opts = setup.opts
+    names = opts.fitted_names()
+    mf_names = tuple(n for n in names if n != "k")
+    if "time_scale" not in names:
+        mf_names = (*mf_names, "phi_w")
+    other = {"ramp": ("lambda_w",), "constant": RAMP_PARAMETERS}[setup.prob.tension]
+    fixed = {n: float(theta[i]) for i, n in enumerate(FIT_PARAMETERS)
+             if n not in mf_names and n not in other and n != "k"}  # fmt: skip
+    start = {k: v for k, v in (opts.starts.start or {}).items() if k in mf_names or "[" in k}
+    mf = setup.mf
+    try:
+        res = fit(setup.data, setup.tissue, options=opts, model="meanfield", fit=mf_names,
+                  tension=setup.prob.tension, fixed=fixed, start=start or None, n_starts=2,
+                  max_starts=3, profile=(), compare=(), n_cells=int(mf[0]),
+                  n_wound=int(mf[1]), rho=float(mf[2]), rho_w=float(mf[3]),
+                  allow_unphysical=True)  # fmt: skip
+    except (InputError, RuntimeError):
+        return {}
+    est = {k: v for k, v in res.estimates.items() if np.isfinite(v) and k != "phi_w"}
+    # Inside the ranges where the vertex model is started (`_starts.START_BOX`).
+    for k in ("p0", "lambda_w", "lambda_1", "lambda_0", "gamma"):
+        if k in est:
+            est[k] = float(np.clip(est[k], *START_BOX[k]))
+    s = est.get("time_scale", res.fixed.get("time_scale", 1.0))
+    ramp = {k: est.pop(k) * s for k in ("t_on", "t_ramp") if k in est}
+    return dict(estimates=est, ramp_times=ramp or None, status=res.status)
+
+
+def _data_start(setup: Setup, use_given: bool = True) -> tuple[str, np.ndarray]:
+    """The data-driven start (`docs/inference.md`, "Starts"), with the given values (unless
+    `use_given` is False)."""
+    theta, named = _given(setup)
+    if not use_given:
+        theta, named = setup.values.copy(), set()
+    prob, labels = setup.prob, setup.labels
+    index = dict(zip(labels, prob.index))
+    if "lambda_0" in labels and "lambda_0" not in named:  # positive: not at 0
+        theta[index["lambda_0"]] = 0.05 * theta[FIT_PARAMETERS.index("lambda_1")]
+    model_names = {"gamma", "p0", "lambda_w", "lambda_0", "lambda_1"} & set(labels)
+    source = ("given" if not named < set(labels) else "given + data") if named else "data"
+    if prob.model == "vertex" and model_names - named:
+        # p0 and the tensions from the mean field; the time scale and a ramp's times from
+        # the curve's shape against the vertex model (the mean field's times are its own).
+        pre = _meanfield_prefit(setup, theta, named)
+        setup.mean_field = pre
+        mf_theta = theta.copy()
+        for k, v in pre.get("estimates", {}).items():
+            if k in index and k not in named and k not in ("time_scale", "t_offset"):
+                mf_theta[index[k]] = v
+        out, matched = _time_start(setup, mf_theta, named)
+        if matched:
+            return source, out
+        # The vertex model fails (or never closes) at the mean field's values: the defaults.
+        out, matched = _time_start(setup, theta, named)
+        if matched:
+            return source + " (the defaults: the model fails at the mean field's values)", out
+        return source + " (time scale from the mean field)", _fallback_scale(setup, mf_theta)
+    if prob.model == "meanfield" and model_names - named:
+        return source, _best_of_grid(setup, theta, named)
+    out, matched = _time_start(setup, theta, named)
+    return source, out if matched else _fallback_scale(setup, out)
+
+
+def _fallback_scale(setup: Setup, theta) -> np.ndarray:
+    """Where no time scale could be matched: the mean field's estimate, else the data's time
+    to their level as one tau_mu."""
+    theta = np.array(theta, dtype=np.float64)
+    if "time_scale" not in setup.labels:
+        return theta
+    i_s = FIT_PARAMETERS.index("time_scale")
+    est = setup.mean_field.get("estimates", {})
+    if "time_scale" in est:
+        theta[i_s] = est["time_scale"]
+        return theta
+    rows = _first_curve(setup)
+    t = np.asarray(setup.prob.t)[rows]
+    shape = curve_shape(t, np.asarray(setup.prob.y)[rows, 0])
     t0 = theta[FIT_PARAMETERS.index("t_offset")]
-    t_model = np.maximum((t_lab - t0) / s, 0.0)
-    if prob.model == "vertex":
-        # The recording's own settings (its t_max and save grid): no new compilation.
-        with _on_host():
-            res = simulate(runner.tissue, _params(theta), runner.t_max(theta),
-                           allow_unphysical=True, **runner.opts)  # fmt: skip
-        series = {
-            "perimeter": np.interp(t_model, res.t, res.wound_perimeter),
-            "area": np.interp(t_model, res.t, res.wound_area),
-        }
-    else:
-        mf = tuple(float(x) for x in prob.mf)
-        p = np.asarray(_meanfield_perimeter(np.sort(t_model), theta, mf))
-        series = {"perimeter": p, "area": mf[3] * p**2}
-    out = {"t": t_lab}
-    for m in prob.measures:
-        v = series[m]
-        if prob.normalise:
-            v = v / v[0]
-        else:
-            v = v * (float(prob.length) if m == "perimeter" else float(prob.length) ** 2)
-        out[m] = v
-    return out
+    theta[i_s] = max((shape.t_level or t[-1]) - t0, 1e-12)
+    return theta
+
+
+def _best_of_grid(setup: Setup, theta, named: set) -> np.ndarray:
+    """The mean field's data-driven start: the best, after matching the time scale, of a few
+    points of p0 and the tension's range."""
+    labels = setup.labels
+    lam = "lambda_1" if setup.prob.tension == "ramp" else "lambda_w"
+    grid_p0 = (3.3, 3.55, 3.75) if "p0" in labels and "p0" not in named else (None,)
+    grid_l = (0.3, 1.0, 3.0) if lam in labels and lam not in named else (None,)
+    best, best_cost = theta, math.inf
+    for p0 in grid_p0:
+        for lw in grid_l:
+            th = theta.copy()
+            if p0 is not None:
+                th[FIT_PARAMETERS.index("p0")] = p0
+            if lw is not None:
+                th[FIT_PARAMETERS.index(lam)] = lw
+                if "lambda_0" in labels and "lambda_0" not in named:
+                    th[FIT_PARAMETERS.index("lambda_0")] = 0.05 * lw
+            th, _ = _time_start(setup, th, named)
+            r, _, ok = setup.model.evaluate(setup.model.to_u(th))
+            cost = 0.5 * float(np.sum(r**2)) if ok else math.inf
+            if cost < best_cost:
+                best, best_cost = th, cost
+    return best
+
+
+def _ranges(setup: Setup, theta) -> dict:
+    """`{label: (lo, hi)}` the design draws from (`_starts.box`)."""
+    prob = setup.prob
+    rows = _first_curve(setup)
+    t = np.asarray(prob.t)[rows]
+    s = theta[FIT_PARAMETERS.index("time_scale")]
+    shape = curve_shape(t, np.asarray(prob.y)[rows, 0])
+    t0 = theta[FIT_PARAMETERS.index("t_offset")]
+    tau_level = ((shape.t_level or t[-1]) - t0) / s
+    reference = dict(time_scale=s, t_on=tau_level, t_ramp=tau_level, t_ref=float(t[0]),
+                     t_span=float(t[-1] - t[0]))  # fmt: skip
+    bounds = setup.opts.model.bounds or {}
+    return {n: box(n, theta[i], bounds, reference) for n, i in zip(setup.labels, prob.index)}
+
+
+def _inside_domain(setup: Setup, theta) -> np.ndarray:
+    """A generated start clipped into the physical ranges (unless `allow_unphysical`)."""
+    from .._domains import DOMAINS
+
+    theta = np.array(theta, dtype=np.float64)
+    if setup.opts.model.allow_unphysical:
+        return theta
+    for n, i in zip(setup.labels, setup.prob.index):
+        dom = DOMAINS.get(n)
+        if dom is not None and dom.physical and dom.lo is not None and dom.hi is not None:
+            theta[i] = float(np.clip(theta[i], dom.lo + 1e-9, dom.hi))
+    return theta
+
+
+def _candidates(setup: Setup):
+    """The starts, in the order they are tried: the data-driven one (or the given one), the
+    mean field's estimates (vertex model), that start pulled inwards, then a space-filling
+    design. Made lazily: a fit whose first start serves computes only that one."""
+    source, first = _data_start(setup)
+    yield source, first
+    labels, index = setup.labels, setup.prob.index
+    if setup.opts.starts.start:  # the data's own start, without the given values
+        source, first = _data_start(setup, use_given=False)
+        yield source, first
+    pre = setup.mean_field.get("estimates")
+    if pre:
+        th = setup.values.copy()
+        for k, v in pre.items():
+            if k in labels:
+                th[index[labels.index(k)]] = v
+        th, matched = _time_start(setup, th, set(), setup.mean_field.get("ramp_times"))
+        yield "mean field", _inside_domain(setup, th if matched else _fallback_scale(setup, th))
+    ranges = _ranges(setup, first)
+    yield "pulled", _inside_domain(setup, pulled(first, labels, index, ranges))
+    n = 2 * setup.opts.starts.max_starts
+    for k, th in enumerate(design(labels, index, first, ranges, n, setup.opts.starts.seed)):
+        yield f"design {k + 1}", _inside_domain(setup, th)

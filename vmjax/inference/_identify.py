@@ -90,15 +90,22 @@ def identifiability(
     *,
     ratio: float = 1e-8,
     se_limit: float = 0.5,
+    scales=None,
 ) -> Identifiability:
     """The report of a fit's Jacobian `jac` `(n, p)` at `estimates` (natural units), with the
     residual scale `s2` (1 when the data give sigma).
+
+    **Arguments:** `scales`, the magnitude of each parameter (default: its estimate's, 1 at
+    zero); a location parameter (a time offset, `t_on`) near zero wants a scale of its own
+    (the data's time span), or its error would read as larger than "its scale".
 
     **Returns:** an `Identifiability`.
     """
     jac = np.asarray(jac, dtype=np.float64)
     est = np.asarray(estimates, dtype=np.float64)
-    scales = np.where(np.abs(est) > 0, np.abs(est), 1.0)
+    if scales is None:
+        scales = np.where(np.abs(est) > 0, np.abs(est), 1.0)
+    scales = np.asarray(scales, dtype=np.float64)
     js = jac * scales[None, :]
     fisher = js.T @ js / s2
     lam, vec = np.linalg.eigh(fisher)

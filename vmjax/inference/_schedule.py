@@ -13,15 +13,18 @@ per integration segment or topology change, padded to a capacity bucket, so that
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import diffrax
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from .._domains import ArgumentError
 from ..dynamics import SimResult, default_tolerances, make_solver
-from ..physics import Params
+from ..physics import tension_settled
 from ..topology import TOPOLOGY_FIELDS, Topology, wound_cycle
 
 __all__ = [
@@ -65,7 +68,14 @@ class RecordedRun(eqx.Module):
       crossed in an `INSTANT` row.
     - `expect_event`: `(S,)` whether the recorded segment ended at an event (else at `t_max`).
     - `watch`: `(S, 2)` whether the closure and opening levels are watched in the row (a level
-      crossed earlier in a run with `stop_on_outcome=False` is not).
+      crossed earlier in a run with `stop_on_outcome=False` is not; the opening level is not
+      watched before a tension profile has settled).
+    - `gated`: `(S,)` whether the row comes before the open stop is armed (a tension profile's
+      `t_settled`, `docs/model.md` section 9): its solve ends at `min(t_settled, t_max)`, with
+      `t_settled` that of the replay's parameters (traced: the end moves with `t_on`, `t_ramp`).
+    - `gate_end`: `(S,)` whether the recorded segment ended there, at `t_settled` (no event, no
+      change: the open stop is armed at its end); `gate_opens`: `(S,)` whether the wound was
+      above the opening level then, so that the run opened at `t_settled`.
     - `op`, `verts`, `l_new`: `(S,)`, `(S, 3)`, `(S,)` the change at the end of the row
       (`NO_OP`, `T1_OP` on edge `verts[0] - verts[1]`, `COLLAPSE_OP` of the triangle `verts`).
     - `closes`: `(S,)` whether the wound closes at the end of the row (closure event, collapse,
@@ -73,7 +83,8 @@ class RecordedRun(eqx.Module):
     - `t_end`: `(S,)` the recorded end time of each row (NaN for padding): for reference only,
       the replay locates its own.
     - `n_rows`: the number of real rows; `final_wound`: `(W,)` the wound cycle after the last
-      change; `vertices`: `(V, 2)` the initial positions; `params`: the recorded parameters.
+      change; `vertices`: `(V, 2)` the initial positions; `params`: the recorded parameters
+      (a tension profile's fields among its leaves).
     - `t_max`, `l_min`, `closure_ratio`, `open_ratio`: the run's options (scalars).
     - static: `n_cells`, `k_measure` (0 area, 1 perimeter), `use_t1`, `watch_wound`, the
       replay's `solver` and `controller`, `dt0` (fixed-step solvers), `max_steps`.
@@ -84,6 +95,9 @@ class RecordedRun(eqx.Module):
     target: Bool[Array, "S L"]
     expect_event: Bool[Array, " S"]
     watch: Bool[Array, "S 2"]
+    gated: Bool[Array, " S"]
+    gate_end: Bool[Array, " S"]
+    gate_opens: Bool[Array, " S"]
     op: Int[Array, " S"]
     verts: Int[Array, "S 3"]
     l_new: Float[Array, " S"]
@@ -92,7 +106,7 @@ class RecordedRun(eqx.Module):
     n_rows: Int[Array, ""]
     final_wound: Int[Array, " W"]
     vertices: Float[Array, "V 2"]
-    params: Params
+    params: Any
     t_max: Float[Array, ""]
     l_min: Float[Array, ""]
     closure_ratio: Float[Array, ""]
@@ -149,18 +163,21 @@ def record(
 
     **Returns:** a `RecordedRun`.
 
-    **Raises:** `ValueError` for a failed or float32 run, a capacity smaller than the schedule,
-    tolerances for a fixed-step run without a solver, or an empty schedule.
+    **Raises:** `vmjax.ArgumentError` for a failed or float32 run, a capacity smaller than the
+    schedule, tolerances for a fixed-step run without a solver; `ValueError` for an empty
+    schedule (a defect: every run has a segment).
     """
     if not isinstance(result, SimResult):
-        raise ValueError(f"result must be a vmjax.SimResult, got {type(result).__name__}")
+        raise ArgumentError("result", type(result).__name__, "must be a vmjax.SimResult")
     cfg = result.config
     if result.outcome == "failed":
-        raise ValueError(f"cannot record a failed run ({result.status})")
+        raise ArgumentError("result", "a failed run", f"cannot be recorded ({result.status})")
     if cfg["dtype"] != "float64":
-        raise ValueError("exact derivatives need a float64 run (dtype='float64')")
+        raise ArgumentError(
+            "dtype", cfg["dtype"], "must be 'float64': exact derivatives need a float64 run"
+        )
     if int(max_steps) != max_steps or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps}")
+        raise ArgumentError("max_steps", max_steps, "must be an integer >= 1")
     solver_obj, controller = _integrator(result, solver, rtol, atol)
     fixed_step = isinstance(controller, diffrax.ConstantStepSize)
     dt0 = (float(cfg["dt"]) if cfg.get("dt") else 0.01) if fixed_step else None
@@ -168,11 +185,12 @@ def record(
     n_rows = len(rows)
     cap = bucket(n_rows) if capacity is None else int(capacity)
     if cap < n_rows:
-        raise ValueError(f"the schedule has {n_rows} rows, more than the capacity {cap}")
+        raise ArgumentError("capacity", cap, f"is below the schedule's {n_rows} rows")
     n_cells = result.initial.n_cells
     w_cap = int(cfg.get("wound_capacity", max(32, 2 * len(result.initial.wound))))
     e_cap = rows[0]["topology"]["edges"].shape[0]
-    pad = dict(rows[-1], kind=PAD, op=NO_OP, closes=False, expect_event=False, t_end=np.nan)
+    pad = dict(rows[-1], kind=PAD, op=NO_OP, closes=False, expect_event=False, t_end=np.nan,
+               gate_end=False, gate_opens=False)  # fmt: skip
     pad["target"] = np.zeros(N_LEVELS + e_cap, dtype=bool)
     rows = rows + [pad] * (cap - n_rows)
     topo = {
@@ -194,6 +212,9 @@ def record(
         target=col("target", bool),
         expect_event=col("expect_event", bool),
         watch=col("watch", bool),
+        gated=col("gated", bool),
+        gate_end=col("gate_end", bool),
+        gate_opens=col("gate_opens", bool),
         op=col("op", jnp.int32),
         verts=col("verts", jnp.int32),
         l_new=col("l_new", f64),
@@ -202,12 +223,7 @@ def record(
         n_rows=jnp.asarray(n_rows, dtype=jnp.int32),
         final_wound=jnp.asarray(wound_cycle(result.final.wound, w_cap)),
         vertices=jnp.asarray(result.initial.vertices, dtype=f64),
-        params=Params(
-            gamma=jnp.asarray(p.gamma, f64),
-            p0=jnp.asarray(p.p0, f64),
-            lambda_w=jnp.asarray(p.lambda_w, f64),
-            k=jnp.asarray(p.k, f64),
-        ),
+        params=jax.tree.map(lambda x: jnp.asarray(x, f64), p),
         t_max=jnp.asarray(cfg["t_max"], f64),
         l_min=jnp.asarray(cfg["l_min"], f64),
         closure_ratio=jnp.asarray(cfg["closure_ratio"], f64),
@@ -231,8 +247,10 @@ def _integrator(result: SimResult, solver, rtol, atol):
         if rtol is None and atol is None:
             return run_solver, run_ctrl
         if not isinstance(run_ctrl, diffrax.PIDController):
-            raise ValueError(
-                "the run used a fixed step: give a solver (e.g. 'bosh3') with the tolerances"
+            raise ArgumentError(
+                "rtol",
+                rtol if rtol is not None else atol,
+                "the run used a fixed step: give a solver (e.g. 'bosh3') with the tolerances",
             )
         # The run's controller (its PI coefficients) at the new tolerances.
         new_rtol = run_ctrl.rtol if rtol is None else float(rtol)
@@ -275,35 +293,48 @@ def _op_target(topology: dict, op, n_margins: int) -> np.ndarray:
     return target
 
 
+def _same_time(a: float, b: float) -> bool:
+    return abs(a - b) <= 1e-12 * max(1.0, abs(b))
+
+
 def _rows(result: SimResult) -> list[dict]:
-    """One row per segment with its first change, one `INSTANT` row per further change."""
+    """One row per segment with its first change, one `INSTANT` row per further change.
+
+    With a tension profile, the rows until its `t_settled` are *gated* (the open stop is not
+    armed yet: their solves end there at the latest, the opening level unwatched), and the
+    segment that `simulate` ended at `t_settled` is a row of its own (`gate_end`), whose end
+    arms the opening level (`docs/model.md` section 9)."""
     cfg = result.config
     t_max = float(cfg["t_max"])
     watch_close = watch_open = bool(result.initial.has_wound)
     closed_at = result.closure_time
+    t_set = tension_settled(result.params.lambda_w)
+    armed = not t_set > 0  # a constant tension, or a profile settled by t = 0
     rows: list[dict] = []
     n_seg = len(result.schedule)
     for s, seg in enumerate(result.schedule):
         topo = seg.topology
         n_margins = N_LEVELS + np.asarray(topo["edges"]).shape[0]
         ops = list(seg.ops)
-        base = dict(topology=topo, wound=seg.wound)
+        base = dict(topology=topo, wound=seg.wound, gated=not armed, gate_end=False,
+                    gate_opens=False)  # fmt: skip
         last = s == n_seg - 1
         if seg.t1 > seg.t0:
             target = np.zeros(n_margins, dtype=bool)
             closes = False
+            at_gate = not armed and t_set < t_max and not ops and _same_time(seg.t1, t_set)
             if ops:
                 target = _op_target(topo, ops[0], n_margins)
                 expect = True
+            elif at_gate:  # the tension has settled: the open stop is armed at the row's end
+                expect = False
+                opens = last and result.outcome == "open" and _same_time(result.t_final, t_set)
+                base.update(gate_end=True, gate_opens=bool(opens and watch_open))
             elif seg.t1 >= t_max * (1 - 1e-12):
                 expect = False
-            elif (
-                closed_at is not None
-                and watch_close
-                and abs(seg.t1 - closed_at) <= 1e-12 * max(1.0, closed_at)
-            ):
+            elif closed_at is not None and watch_close and _same_time(seg.t1, closed_at):
                 target[CLOSE], expect, closes = True, True, True
-            elif watch_open and last and result.outcome == "open":
+            elif watch_open and armed and last and result.outcome == "open":
                 target[OPEN], expect = True, True
             else:
                 # A stop that changed nothing (the fold watch's check, a level crossed in a run
@@ -315,7 +346,7 @@ def _rows(result: SimResult) -> list[dict]:
                 kind=SEGMENT,
                 target=target,
                 expect_event=expect,
-                watch=(watch_close, watch_open),
+                watch=(watch_close, watch_open and armed),
                 t_end=float(seg.t1),
                 closes=closes,
                 **_op_fields(ops[0] if ops else None),
@@ -323,8 +354,9 @@ def _rows(result: SimResult) -> list[dict]:
             rows.append(row)
             if target[CLOSE]:
                 watch_close = False
-            if target[OPEN]:
+            if target[OPEN] or base["gate_opens"]:
                 watch_open = False
+            armed = armed or base["gate_end"]
             rest = ops[1:]
         else:
             rest = ops
@@ -335,7 +367,7 @@ def _rows(result: SimResult) -> list[dict]:
                     kind=INSTANT,
                     target=np.zeros(n_margins, dtype=bool),
                     expect_event=False,
-                    watch=(watch_close, watch_open),
+                    watch=(watch_close, watch_open and armed),
                     t_end=float(seg.t1),
                     closes=False,
                     **_op_fields(op),
@@ -345,9 +377,7 @@ def _rows(result: SimResult) -> list[dict]:
             # The wound closes at this change: by its collapse, or by a T1's jump (the run's
             # closure time is this segment's end and nothing of the run comes after it).
             if ops[-1][0] == "collapse" or (
-                closed_at is not None
-                and watch_close
-                and abs(seg.t1 - closed_at) <= 1e-12 * max(1.0, closed_at)
+                closed_at is not None and watch_close and _same_time(seg.t1, closed_at)
             ):
                 rows[-1]["closes"] = True
                 watch_close = False

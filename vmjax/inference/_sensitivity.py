@@ -17,17 +17,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._domains import ArgumentError, check_params
+from .._domains import ArgumentError, check, check_params
+from .._results import SimulationError
 from ..dynamics import simulate
 from ..mesh import Tissue
-from ..physics import Params
+from ..physics import AbstractTension, Params, Ramp
 from ._exact import INVALID, exact_replay
 from ._schedule import record
 
 __all__ = ["sensitivity", "Sensitivity", "SENSITIVITY_PARAMETERS"]
 
-#: The parameters a sensitivity may be taken with respect to (scalars).
-SENSITIVITY_PARAMETERS = ("gamma", "p0", "lambda_w", "k")
+#: The parameters a sensitivity may be taken with respect to (scalars): the model's, the
+#: constant tension `lambda_w`, or a ramp's (`vmjax.Ramp`) four.
+SENSITIVITY_PARAMETERS = ("gamma", "p0", "lambda_w", "k", "lambda_0", "lambda_1", "t_on", "t_ramp")
+_RAMP = Ramp.parameters()
+_MODEL = ("gamma", "p0", "k")
 
 
 class Sensitivity(eqx.Module):
@@ -114,7 +118,7 @@ def sensitivity(
     params: Params,
     t_max: float = 10.0,
     *,
-    wrt: tuple = ("gamma", "p0", "lambda_w"),
+    wrt: tuple | None = None,
     ts=None,
     mode: Literal["forward", "reverse"] = "forward",
     fd_check: bool = False,
@@ -132,11 +136,15 @@ def sensitivity(
 
     **Arguments:**
 
-    - `tissue`, `params`, `t_max`: as for `vmjax.simulate` (scalar parameters).
-    - `wrt`: the parameters to differentiate with respect to, among `gamma`, `p0`, `lambda_w`
-      and `k`.
-    - `ts`: times (tau_mu) at which to sample the wound perimeter and area (default 40 points
-      from 0 to just before the run's end).
+    - `tissue`, `params`, `t_max`: as for `vmjax.simulate` (scalar parameters; the wound
+      tension a number, a `vmjax.Ramp` or a `vmjax.PiecewiseLinear`, held as it is).
+    - `wrt`: the parameters to differentiate with respect to, among `gamma`, `p0`, `k` and the
+      tension's: `lambda_w` (a constant tension) or `lambda_0`, `lambda_1`, `t_on`, `t_ramp`
+      (a ramp; `t_on` and `t_ramp` move the T1, closure and settling times). Default: gamma,
+      p0 and the tension's parameters.
+    - `ts`: non-decreasing times in `[0, t_max]` (tau_mu) at which to sample the wound
+      perimeter and area (default 40 points from 0 to just before the run's end); after the
+      run's end (its closure) the values hold the closed wound's.
     - `mode`: `"forward"` (`jax.jacfwd`, the default: few parameters) or `"reverse"`.
     - `fd_check`: also take central differences of `simulate` (2 runs per parameter, h =
       1e-4 relative) and report the largest relative difference (samples within 1% of the
@@ -145,38 +153,32 @@ def sensitivity(
 
     **Returns:** a `Sensitivity`.
 
-    **Raises:** `ValueError` for bad arguments, per-cell parameters, or a failed run.
+    **Raises:** `vmjax.ArgumentError` for bad arguments (among them per-cell parameters, sample
+    times outside `[0, t_max]`, `dtype="float32"`: exact derivatives need float64 runs);
+    `vmjax.SimulationError` for a failed run.
     """
-    wrt = tuple(wrt)
-    for name in wrt:
-        if name not in SENSITIVITY_PARAMETERS:
-            raise ArgumentError("wrt", name, f"must name parameters among {SENSITIVITY_PARAMETERS}")
-    if not wrt or len(set(wrt)) != len(wrt):
-        raise ArgumentError("wrt", wrt, "must name each parameter once, at least one")
-    if any(np.ndim(getattr(params, n)) for n in SENSITIVITY_PARAMETERS):
-        raise ArgumentError("params", "per-cell arrays", "must be scalars for a sensitivity")
-    if mode not in ("forward", "reverse"):
-        raise ArgumentError("mode", mode, "must be 'forward' or 'reverse'")
+    wrt = _check_arguments(params, t_max, wrt, ts, mode, simulate_kwargs)
     check_params(params, allow_unphysical)
     atol = rtol * 1e-2 if atol is None else atol
     kw = dict(rtol=rtol, atol=atol, allow_unphysical=allow_unphysical, **simulate_kwargs)
     result = simulate(tissue, params, t_max, **kw)
     if result.outcome == "failed":
-        raise ValueError(f"the run failed, so it has no derivative: {result.status}")
+        raise SimulationError(f"the run failed, so it has no derivative: {result.status}")
     rec = record(result)
     if ts is None:  # 40 samples before the end (at the end the curve has a kink: closure)
         ts = np.linspace(0.0, result.t_final, 40, endpoint=False)
-    ts = np.asarray(ts, np.float64)
-    if ts.ndim != 1 or ts.size == 0 or np.any(np.diff(ts) < 0) or ts[0] < 0:
-        raise ArgumentError("ts", "the times given", "must be a non-empty increasing array >= 0")
-    ts_all = jnp.asarray(np.append(ts, result.t_final))
-    base = {n: float(np.asarray(getattr(params, n))) for n in SENSITIVITY_PARAMETERS}
+    ts = np.asarray(ts, np.float64).reshape(-1)
+    # The run's end is sampled too (the final area), in its place among the sorted times.
+    k_end = int(np.searchsorted(ts, result.t_final, side="right"))
+    ts_all = jnp.asarray(np.insert(ts, k_end, result.t_final))
+    keep = np.flatnonzero(np.arange(ts.size + 1) != k_end)
+    base = _values(params)
 
     def outputs(theta):
-        p = Params(**{**base, **dict(zip(wrt, theta))})
+        p = _params(params, {**base, **dict(zip(wrt, theta))})
         out = exact_replay(rec, p, ts_all, mode=mode)
-        values = (out.wound_perimeter[:-1], out.wound_area[:-1], out.closure_time,
-                  out.wound_area[-1])  # fmt: skip
+        values = (out.wound_perimeter[keep], out.wound_area[keep], out.closure_time,
+                  out.wound_area[k_end])  # fmt: skip
         return values, (values, out.valid, out.reason)
 
     theta0 = jnp.asarray([base[n] for n in wrt])
@@ -206,16 +208,114 @@ def sensitivity(
     )
 
 
+def _check_arguments(params, t_max, wrt, ts, mode, simulate_kwargs) -> tuple:
+    """The checks of `sensitivity`'s own arguments, before anything runs. **Returns:** `wrt`
+    (its default: gamma, p0 and the tension's parameters)."""
+    if not isinstance(params, Params):
+        raise ArgumentError("params", type(params).__name__, "must be a vmjax.Params")
+    for n in _MODEL:
+        try:
+            np.asarray(getattr(params, n), dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ArgumentError(
+                n, type(getattr(params, n)).__name__, "must be a number for a sensitivity"
+            ) from None
+    if any(np.ndim(getattr(params, n)) for n in _MODEL):
+        raise ArgumentError("params", "per-cell arrays", "must be scalars for a sensitivity")
+    own = _tension_names(params.lambda_w)
+    if wrt is None:
+        wrt = ("gamma", "p0", *own)
+    if isinstance(wrt, str):
+        wrt = (wrt,)
+    wrt = tuple(wrt)
+    for name in wrt:
+        if name not in SENSITIVITY_PARAMETERS:
+            raise ArgumentError(
+                "wrt", name, f"must name parameters among {', '.join(SENSITIVITY_PARAMETERS)}"
+            )
+        if name not in (*_MODEL, *own):
+            kind = type(params.lambda_w).__name__ if own != ("lambda_w",) else "constant"
+            theirs = ", ".join(own) or "none: the profile is held fixed"
+            raise ArgumentError(
+                "wrt", name, f"is not a parameter of the run's {kind} wound tension ({theirs})"
+            )
+    if not wrt or len(set(wrt)) != len(wrt):
+        raise ArgumentError("wrt", ", ".join(wrt), "must name each parameter once, at least one")
+    if mode not in ("forward", "reverse"):
+        raise ArgumentError("mode", mode, "must be 'forward' or 'reverse'")
+    if simulate_kwargs.get("dtype", "float64") != "float64":
+        raise ArgumentError(
+            "dtype",
+            simulate_kwargs["dtype"],
+            "must be 'float64': exact derivatives need float64 runs (float32 locates the event "
+            "times to ~1e-5 only)",
+        )
+    t_max = check("t_max", t_max)
+    if ts is not None:
+        try:
+            arr = np.asarray(ts, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ArgumentError("ts", ts, "must be an array of times") from None
+        if arr.size == 0 or not np.all(np.isfinite(arr)):
+            raise ArgumentError("ts", ArgumentError.NO_VALUE, "must be finite times, at least one")
+        if arr[0] < 0 or np.any(arr < 0):
+            raise ArgumentError("ts", float(arr.min()), "must be times >= 0 (the wounding)")
+        if np.any(arr > t_max):
+            late = ", ".join(f"{x:g}" for x in arr[arr > t_max][:3])
+            raise ArgumentError(
+                "ts", ArgumentError.NO_VALUE, f"{late} after the run's end t_max = {t_max:g}"
+            )
+        if np.any(np.diff(arr) < 0):
+            i = int(np.flatnonzero(np.diff(arr) < 0)[0])
+            raise ArgumentError(
+                "ts", ArgumentError.NO_VALUE,
+                f"must be non-decreasing ({arr[i + 1]:g} comes after {arr[i]:g})",
+            )  # fmt: skip
+    return wrt
+
+
+def _tension_names(lambda_w) -> tuple:
+    """The tension's parameters a sensitivity may take: `lambda_w` for a number, a ramp's four;
+    none of a piecewise profile (held fixed)."""
+    if isinstance(lambda_w, Ramp):
+        return _RAMP
+    if isinstance(lambda_w, AbstractTension):
+        return ()
+    return ("lambda_w",)
+
+
+def _values(params: Params) -> dict:
+    """The scalar parameters of `params` by name (a ramp's fields by theirs)."""
+    out = {n: float(np.asarray(getattr(params, n))) for n in _MODEL}
+    lam = params.lambda_w
+    if isinstance(lam, Ramp):
+        out.update({n: float(np.asarray(getattr(lam, n))) for n in _RAMP})
+    elif not isinstance(lam, AbstractTension):
+        out["lambda_w"] = float(np.asarray(lam))
+    return out
+
+
+def _params(params: Params, values: dict) -> Params:
+    """`params` with the named values (traced or not) put in: the model's and the tension's."""
+    lam = params.lambda_w
+    if isinstance(lam, Ramp):
+        lam = Ramp(*(values[n] for n in _RAMP))
+    elif not isinstance(lam, AbstractTension):
+        lam = values["lambda_w"]
+    return Params(gamma=values["gamma"], p0=values["p0"], lambda_w=lam, k=values["k"])
+
+
 def _fd_check(tissue, params, t_max, kw, wrt, ts, result, jc, jp) -> dict:
     """Central differences of `simulate` itself (not of the replay), at h = 1e-4 relative."""
     fd_c, fd_p, errors = {}, {}, []
     h_rel = 1e-4
+    base = _values(params)
     for i, name in enumerate(wrt):
-        v = float(np.asarray(getattr(params, name)))
+        v = base[name]
         h = h_rel * max(abs(v), 1.0)
         runs = []
         for sign in (1, -1):
-            p = eqx.tree_at(lambda q, n=name: getattr(q, n), params, v + sign * h)
+            p = _params(params, {**base, name: v + sign * h})
             runs.append(simulate(tissue, p, t_max, save_ts=ts[ts <= t_max], **kw))
         plus, minus = runs
         perim = [np.interp(ts, r.t, r.wound_perimeter) for r in runs]

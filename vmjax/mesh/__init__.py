@@ -6,8 +6,9 @@
 - `plot_tissue` draws one, coloured by number of sides (the paper's Fig. 1), over its image if
   it came from one;
 - networks from segmented microscopy images (`docs/images.md`): `from_label_image`,
-  `from_skeleton`, `read_image`, and `pixels_to_tissue` / `tissue_to_pixels` between the image's
-  pixels and the tissue's coordinates.
+  `from_skeleton`, `from_pyvertexmodel`, `read_image` (each refusing an image too large for the
+  memory from its header), `ImageError`, and `pixels_to_tissue` / `tissue_to_pixels` between
+  the image's pixels and the tissue's coordinates.
 """
 
 from ._generators import hexagonal_tissue as hexagonal_tissue
@@ -18,6 +19,7 @@ from ._image import from_pyvertexmodel as from_pyvertexmodel
 from ._image import from_skeleton as from_skeleton
 from ._image import pixels_to_tissue as pixels_to_tissue
 from ._image import tissue_to_pixels as tissue_to_pixels
+from ._image_io import ImageError as ImageError
 from ._image_io import read_image as read_image
 from ._plot import SIDE_COLOURS as SIDE_COLOURS
 from ._plot import plot_tissue as plot_tissue

@@ -7,7 +7,7 @@ from typing import Literal
 
 import numpy as np
 
-from .._domains import check, require_memory, warn_if_long
+from .._domains import ArgumentError, check, require_memory, warn_if_long
 from ._tissue import MalformedNetworkError, Tissue, boundary_vertices, polygon_area
 
 __all__ = ["hexagonal_tissue", "voronoi_tissue", "make_wound"]
@@ -136,6 +136,12 @@ def voronoi_tissue(
     **Returns:** a validated `Tissue` with 3-valent interior vertices and no wound.
     """
     n_cells = check("n_cells", n_cells)
+    if not (
+        isinstance(min_edge, int | float | np.integer | np.floating)
+        and not isinstance(min_edge, bool)
+        and 0 <= min_edge < 1
+    ):
+        raise ArgumentError("min_edge", min_edge, "must be a number in [0, 1) (sqrt(mean area))")
     lloyd_iterations = check("lloyd_iterations", lloyd_iterations)
     preferred_area = check("preferred_area", preferred_area)
     seed = check("seed", seed)
@@ -166,9 +172,11 @@ def voronoi_tissue(
         areas = tissue.cell_areas()
         A0 = areas.copy() if preferred_area == "own" else np.full(n, float(areas.mean()))
         return Tissue.create(vertices, cells, fixed=on_box, A0=A0).validate()
-    raise MalformedNetworkError(
-        f"could not draw a Voronoi network of {n} cells without edges shorter than {min_edge}; "
-        "lower min_edge or raise lloyd_iterations"
+    raise ArgumentError(
+        "min_edge",
+        min_edge,
+        f"no Voronoi network of {n} cells without shorter edges was found in 50 draws",
+        "lower min_edge or raise lloyd_iterations",
     )
 
 
@@ -236,104 +244,27 @@ def make_wound(
     **Returns:** the wounded `Tissue` (`n_wound_cells = N_W`). Its metadata is kept; the image
     labels of the removed cells move from `"labels"` to `"wound_labels"`.
 
-    **Raises:** `ValueError` if the tissue already has a wound, if `n_cells` is out of range, if
-    the cells or labels are unknown, not one cluster or disagree with `n_cells`, if `at` is in
-    no cell, or if the cluster would reach the outer boundary or enclose a cell.
+    **Raises:** `vmjax.ArgumentError` naming the argument if the tissue already has a wound,
+    if `n_cells` is out of range, if the cells or labels are unknown, not one cluster or
+    disagree with `n_cells`, or if `at` is in no cell; `vmjax.MalformedNetworkError` if the
+    cluster would reach the outer boundary, enclose a cell or be pinched at a vertex (the
+    wounded network would break an invariant of `Tissue.validate`).
     """
     if tissue.has_wound:
-        raise ValueError("the tissue already has a wound")
-    if sum(x is not None for x in (cells, labels, at)) > 1:
-        raise ValueError("give at most one of cells, labels and at")
+        raise ArgumentError("tissue", ArgumentError.NO_VALUE, "already has a wound")
+    given = [k for k, x in (("cells", cells), ("labels", labels), ("at", at)) if x is not None]
+    if len(given) > 1:
+        raise ArgumentError(given[-1], ArgumentError.NO_VALUE, f"give only one of {given}")
     meta_labels = tissue.metadata.get("labels")
-    if labels is not None:
-        if meta_labels is None or len(meta_labels) != tissue.n_cells:
-            raise ValueError(
-                "labels= needs a tissue imported from an image (metadata 'labels'); "
-                "use cells= for cell indices"
-            )
-        index = {int(lab): k for k, lab in enumerate(meta_labels)}
-        wanted = _int_list(labels, "labels")
-        unknown = [lab for lab in wanted if lab not in index]
-        if unknown:
-            raise ValueError(
-                f"no cell has image label {unknown[0]} (it may have been dropped at the border "
-                "or as too small); the tissue's labels are in tissue.metadata['labels']"
-            )
-        cells = [index[lab] for lab in wanted]
-    if cells is not None:
-        cluster = _int_list(cells, "cells")
-        if len(set(cluster)) != len(cluster):
-            raise ValueError(f"cells lists a cell twice: {cluster}")
-        bad = [k for k in cluster if not 0 <= k < tissue.n_cells]
-        if bad:
-            raise ValueError(f"cell {bad[0]} does not exist (the tissue has {tissue.n_cells})")
-        if n_cells is not None and n_cells != len(cluster):
-            raise ValueError(f"n_cells={n_cells} but {len(cluster)} cells were given")
-        n_cells = len(cluster)
-    n_cells = 1 if n_cells is None else n_cells
-    if int(n_cells) != n_cells or not 1 <= n_cells < tissue.n_cells:
-        raise ValueError(
-            f"n_cells (wound cells) must be an integer in [1, {tissue.n_cells - 1}], got {n_cells}"
-        )
-    n_cells = int(n_cells)
+    cluster, n_cells = _given_cluster(tissue, n_cells, cells, labels)
+    n_cells = _wound_size(1 if n_cells is None else n_cells, tissue.n_cells)
     nbrs = _cell_neighbours(tissue)
-    if cells is None:
-        cent = tissue.centroids()
-        if at is None:
-            lo, hi = tissue.vertices.min(axis=0), tissue.vertices.max(axis=0)
-            centre = 0.5 * (lo + hi)
-            dist = np.linalg.norm(cent - centre, axis=1)
-            first = int(np.argmin(dist))
-        else:
-            centre = np.asarray(at, dtype=np.float64).reshape(-1)
-            if centre.shape != (2,) or not np.all(np.isfinite(centre)):
-                raise ValueError(f"at must be a finite point (x, y), got {at!r}")
-            dist = np.linalg.norm(cent - centre, axis=1)
-            first = cell_at(tissue, centre)
-        cluster = [first]
-        members = set(cluster)
-        while len(cluster) < n_cells:
-            frontier = set().union(*(nbrs[k] for k in cluster)) - members
-            if not frontier:
-                raise ValueError("the tissue is too small for a wound of this size")
-            # Ties are broken by index so that the wound is deterministic.
-            k = min(frontier, key=lambda j: (round(float(dist[j]), 9), j))
-            cluster.append(k)
-            members.add(k)
+    if cluster is None:
+        cluster = _grow_cluster(tissue, n_cells, at, nbrs)
     else:
-        members = set(cluster)
-        # The given cells must be one edge-connected cluster.
-        seen, todo = {cluster[0]}, [cluster[0]]
-        while todo:
-            for j in nbrs[todo.pop()] & members - seen:
-                seen.add(j)
-                todo.append(j)
-        if seen != members:
-            raise ValueError(f"the wound cells {cluster} are not one connected cluster")
-    removed_edges = set()
-    for k in cluster:
-        c = tissue.cells[k]
-        removed_edges.update(zip(c, c[1:] + c[:1]))
-    rim = [(a, b) for (a, b) in removed_edges if (b, a) not in removed_edges]
-    nxt = {}
-    for a, b in rim:
-        if a in nxt:
-            raise ValueError("the wound cluster is pinched at a vertex; choose another size")
-        nxt[a] = b
-    start = min(nxt)
-    loop = [start]
-    while True:
-        v = nxt[loop[-1]]
-        if v == start:
-            break
-        loop.append(v)
-    if len(loop) != len(rim):
-        raise ValueError("the wound cluster encloses cells or has holes; choose another size")
-    if np.any(tissue.fixed[loop]):
-        raise ValueError("the wound would reach the fixed outer boundary; use a larger tissue")
-    outer = boundary_vertices(tissue.cells, (), tissue.n_vertices)
-    if np.any(outer[loop]):
-        raise ValueError("the wound would reach the outer boundary; choose cells further inside")
+        _check_connected(cluster, nbrs)
+    members = set(cluster)
+    loop = _wound_loop(tissue, cluster)
     kept = [c for k, c in enumerate(tissue.cells) if k not in members]
     A0 = np.array([a for k, a in enumerate(tissue.A0) if k not in members])
     used = sorted({v for c in kept for v in c})
@@ -358,16 +289,151 @@ def make_wound(
     ).validate()
 
 
+def _given_cluster(tissue: Tissue, n_cells, cells, labels):
+    """The cells given by index (`cells`) or image label (`labels`), checked, and N_W; `None`
+    and `n_cells` when neither is given."""
+    meta_labels = tissue.metadata.get("labels")
+    if labels is not None:
+        if meta_labels is None or len(meta_labels) != tissue.n_cells:
+            raise ArgumentError(
+                "labels",
+                labels,
+                "needs a tissue imported from an image (metadata 'labels')",
+                "use cells= for cell indices",
+            )
+        index = {int(lab): k for k, lab in enumerate(meta_labels)}
+        wanted = _int_list(labels, "labels")
+        unknown = [lab for lab in wanted if lab not in index]
+        if unknown:
+            raise ArgumentError(
+                "labels",
+                labels,
+                f"no cell has image label {unknown[0]} (it may have been dropped at the border "
+                "or as too small); the tissue's labels are in tissue.metadata['labels']",
+            )
+        cells = [index[lab] for lab in wanted]
+    if cells is None:
+        return None, n_cells
+    cluster = _int_list(cells, "cells")
+    if len(set(cluster)) != len(cluster):
+        raise ArgumentError("cells", cluster, "lists a cell twice")
+    bad = [k for k in cluster if not 0 <= k < tissue.n_cells]
+    if bad:
+        raise ArgumentError(
+            "cells", cluster, f"cell {bad[0]} does not exist (the tissue has {tissue.n_cells})"
+        )
+    if n_cells is not None and n_cells != len(cluster):
+        raise ArgumentError("n_cells", n_cells, f"but {len(cluster)} cells were given")
+    return cluster, len(cluster)
+
+
+def _grow_cluster(tissue: Tissue, n_cells: int, at, nbrs) -> list[int]:
+    """N_W cells grown from the cell nearest the centre (or under `at`), adding at each step
+    the neighbour nearest that point."""
+    cent = tissue.centroids()
+    if at is None:
+        lo, hi = tissue.vertices.min(axis=0), tissue.vertices.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        dist = np.linalg.norm(cent - centre, axis=1)
+        first = int(np.argmin(dist))
+    else:
+        try:
+            centre = np.asarray(at, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            centre = np.zeros(0)
+        if centre.shape != (2,) or not np.all(np.isfinite(centre)):
+            raise ArgumentError("at", at, "must be a finite point (x, y)")
+        dist = np.linalg.norm(cent - centre, axis=1)
+        first = cell_at(tissue, centre)
+    cluster = [first]
+    members = set(cluster)
+    while len(cluster) < n_cells:
+        frontier = set().union(*(nbrs[k] for k in cluster)) - members
+        if not frontier:
+            raise MalformedNetworkError(
+                f"the tissue is too small for a wound of {n_cells} cells (its cells are not "
+                "all connected)"
+            )
+        # Ties are broken by index so that the wound is deterministic.
+        k = min(frontier, key=lambda j: (round(float(dist[j]), 9), j))
+        cluster.append(k)
+        members.add(k)
+    return cluster
+
+
+def _check_connected(cluster: list[int], nbrs) -> None:
+    """The given cells must be one edge-connected cluster."""
+    members = set(cluster)
+    seen, todo = {cluster[0]}, [cluster[0]]
+    while todo:
+        for j in nbrs[todo.pop()] & members - seen:
+            seen.add(j)
+            todo.append(j)
+    if seen != members:
+        raise ArgumentError("cells", cluster, "are not one connected cluster")
+
+
+def _wound_loop(tissue: Tissue, cluster: list[int]) -> list[int]:
+    """The counter-clockwise vertex loop round the cluster, which must be one simple loop off
+    the outer boundary.
+
+    **Raises:** `vmjax.MalformedNetworkError` otherwise (pinched, holes, at the boundary).
+    """
+    removed_edges = set()
+    for k in cluster:
+        c = tissue.cells[k]
+        removed_edges.update(zip(c, c[1:] + c[:1]))
+    rim = [(a, b) for (a, b) in removed_edges if (b, a) not in removed_edges]
+    nxt = {}
+    for a, b in rim:
+        if a in nxt:
+            raise MalformedNetworkError(
+                "the wound cluster is pinched at a vertex; choose another size"
+            )
+        nxt[a] = b
+    start = min(nxt)
+    loop = [start]
+    while True:
+        v = nxt[loop[-1]]
+        if v == start:
+            break
+        loop.append(v)
+    if len(loop) != len(rim):
+        raise MalformedNetworkError(
+            "the wound cluster encloses cells or has holes; choose another size"
+        )
+    if np.any(tissue.fixed[loop]):
+        raise MalformedNetworkError(
+            "the wound would reach the fixed outer boundary; use a larger tissue"
+        )
+    outer = boundary_vertices(tissue.cells, (), tissue.n_vertices)
+    if np.any(outer[loop]):
+        raise MalformedNetworkError(
+            "the wound would reach the outer boundary; choose cells further inside"
+        )
+    return loop
+
+
+def _wound_size(n_cells, n_total: int) -> int:
+    """N_W checked: an integer in [1, n_total - 1]."""
+    allowed = f"must be an integer in [1, {n_total - 1}] (cells to remove)"
+    if isinstance(n_cells, bool) or not isinstance(n_cells, int | float | np.integer | np.floating):
+        raise ArgumentError("n_cells", n_cells, allowed)
+    if not (math.isfinite(n_cells) and int(n_cells) == n_cells and 1 <= n_cells < n_total):
+        raise ArgumentError("n_cells", n_cells, allowed)
+    return int(n_cells)
+
+
 def _int_list(x, what: str) -> list[int]:
     try:
         vals = [x] if np.ndim(x) == 0 else list(np.asarray(x).reshape(-1))
         out = [int(v) for v in vals]
         if any(float(v) != o for v, o in zip(vals, out)):
             raise ValueError
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be integers, got {x!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ArgumentError(what, x, "must be integers") from None
     if not out:
-        raise ValueError(f"{what} is empty")
+        raise ArgumentError(what, x, "is empty")
     return out
 
 
@@ -386,7 +452,10 @@ def _cell_neighbours(tissue: Tissue) -> list[set[int]]:
 
 
 def cell_at(tissue: Tissue, point: np.ndarray) -> int:
-    """Index of the cell containing `point` (even-odd ray casting), or a `ValueError`."""
+    """Index of the cell containing `point` (even-odd ray casting).
+
+    **Raises:** `vmjax.ArgumentError` (argument `at`) if the point is in no cell.
+    """
     px, py = float(point[0]), float(point[1])
     for k, c in enumerate(tissue.cells):
         xy = tissue.vertices[list(c)]
@@ -398,7 +467,9 @@ def cell_at(tissue: Tissue, point: np.ndarray) -> int:
         if np.count_nonzero(crosses & (px < xc)) % 2 == 1:
             return k
     lo, hi = tissue.vertices.min(axis=0), tissue.vertices.max(axis=0)
-    raise ValueError(
-        f"the point ({px:.4g}, {py:.4g}) is in no cell of the tissue, which spans "
-        f"x in [{lo[0]:.4g}, {hi[0]:.4g}], y in [{lo[1]:.4g}, {hi[1]:.4g}]"
+    raise ArgumentError(
+        "at",
+        (px, py),
+        f"is in no cell of the tissue, which spans x in [{lo[0]:.4g}, {hi[0]:.4g}], "
+        f"y in [{lo[1]:.4g}, {hi[1]:.4g}]",
     )

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._domains import ArgumentError
+from ._image_io import ImageError
+
 __all__ = ["SIDE_COLOURS", "plot_tissue"]
 
 #: Fill colours by number of sides, as in the paper's Fig. 1; the wound is red.
@@ -44,8 +47,9 @@ def plot_tissue(
 
     **Returns:** the matplotlib `Axes`.
 
-    **Raises:** `ValueError` if `image` is given for a tissue without an image frame, or does
-    not have the shape it was imported from.
+    **Raises:** `vmjax.ArgumentError` if `image` or `show_labels` is given for a tissue not
+    imported from an image; `vmjax.ImageError` if `image` does not have the shape the tissue
+    was imported from.
     """
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Patch
@@ -88,7 +92,11 @@ def plot_tissue(
     if show_labels:
         labels = tissue.metadata.get("labels")
         if labels is None or len(labels) != tissue.n_cells:
-            raise ValueError("show_labels needs a tissue imported from an image (no labels)")
+            raise ArgumentError(
+                "show_labels",
+                show_labels,
+                "needs a tissue imported from an image (this one has no image labels)",
+            )
         for lab, (cx, cy) in zip(labels, tissue.centroids()):
             ax.text(cx, cy, str(lab), fontsize=4, ha="center", va="center", color="k")
     if image is not None:
@@ -126,19 +134,26 @@ def _image_extent(tissue, image) -> tuple[float, float, float, float]:
     """Where the image lies in the tissue's coordinates: (left, right, bottom, top)."""
     meta = tissue.metadata
     if "pixels_per_unit" not in meta or "image_shape" not in meta:
-        raise ValueError(
+        raise ArgumentError(
+            "image",
+            ArgumentError.NO_VALUE,
             "this tissue was not imported from an image (no 'pixels_per_unit' and "
-            "'image_shape' in its metadata), so it cannot be drawn over one"
+            "'image_shape' in its metadata), so it cannot be drawn over one",
         )
     h, w = meta["image_shape"]
     shape = np.shape(image)
     if tuple(shape[:2]) != (h, w):
-        raise ValueError(
-            f"the image is {shape[1]} x {shape[0]} px but the tissue was imported from one of "
-            f"{w} x {h} px"
+        raise ImageError(
+            f"the image is {_size(shape)} but the tissue was imported from one of {w} x {h} px"
         )
     s = float(meta["pixels_per_unit"])
     return (0.0, w / s, 0.0, h / s)
+
+
+def _size(shape) -> str:
+    if len(shape) < 2:
+        return f"an array of shape {tuple(shape)}, not an image,"
+    return f"{shape[1]} x {shape[0]} px"
 
 
 def _used(tissue) -> np.ndarray:

@@ -12,14 +12,17 @@ from typing import Any
 import equinox as eqx
 import numpy as np
 
+from .._domains import InputError
+
 __all__ = ["Tissue", "Metadata", "load_tissue", "MalformedNetworkError"]
 
 _FORMAT = "vmjax-tissue"
 _FORMAT_VERSION = 1
 
 
-class MalformedNetworkError(ValueError):
-    """A network violates one of the invariants checked by `Tissue.validate`."""
+class MalformedNetworkError(InputError):
+    """A network (or a network file) violates one of the invariants checked by
+    `Tissue.validate`, or cannot be read as a network."""
 
 
 def _as_metadata(x) -> Metadata:
@@ -353,7 +356,13 @@ class Tissue(eqx.Module):
             if not np.all(np.isfinite(A0)) or np.any(A0 <= 0):
                 raise MalformedNetworkError("A0 must be finite and positive for every cell")
         nw = d.get("n_wound_cells", 0) or 0
-        if not isinstance(nw, int | float) or int(nw) != nw or nw < 0:
+        if (
+            isinstance(nw, bool)
+            or not isinstance(nw, int | float)
+            or not math.isfinite(nw)
+            or int(nw) != nw
+            or not 0 <= nw < 2**31
+        ):
             raise MalformedNetworkError(f"n_wound_cells must be a non-negative integer, got {nw!r}")
         # Files written before tissues had metadata have no such key: they load with none.
         meta = d.get("metadata") or {}
@@ -506,6 +515,12 @@ def load_tissue(path: str | os.PathLike) -> Tissue:
         raise MalformedNetworkError(f"{path}: not a vmjax network file")
     if d.get("format", _FORMAT) != _FORMAT:
         raise MalformedNetworkError(f"{path}: unknown format {d.get('format')!r}")
+    version = d.get("version", _FORMAT_VERSION)
+    if version != _FORMAT_VERSION or isinstance(version, bool):
+        raise MalformedNetworkError(
+            f"{path}: format version {version!r}, but this vmjax reads version "
+            f"{_FORMAT_VERSION} (a file written by another vmjax?)"
+        )
     try:
         return Tissue.from_dict(d)
     except MalformedNetworkError as e:

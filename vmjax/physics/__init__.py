@@ -1,6 +1,8 @@
 """Physics: the model's parameters and its free energy as pure JAX functions of the vertices.
 
-- `Params` (gamma, p0, lambda_W, k; scalars or per cell), `check_per_cell`;
+- `Params` (gamma, p0, lambda_W, k; scalars or per cell), `PARAMETERS`, `check_per_cell`;
+- wound tensions that build up in time (`Params.lambda_w` a profile): `Ramp`,
+  `PiecewiseLinear` (`AbstractTension`), `tension_from_dict` for their JSON records;
 - `energy` (Eq. 3) and `forces` (its `jax.grad`), with the kernels they are built from:
   `energy_xy`, `energy_from_faces`, `face_sums`, `face_geometry`, `wound_measures`;
 - `star_margin`: how far every face is from folding (the events watch it);
@@ -24,5 +26,13 @@ from ._energy import forces as forces
 from ._energy import star_margin as star_margin
 from ._energy import star_margins as star_margins
 from ._energy import wound_measures as wound_measures
+from ._params import PARAMETERS as PARAMETERS
 from ._params import Params as Params
 from ._params import check_per_cell as check_per_cell
+from ._tension import TENSION_KINDS as TENSION_KINDS
+from ._tension import AbstractTension as AbstractTension
+from ._tension import PiecewiseLinear as PiecewiseLinear
+from ._tension import Ramp as Ramp
+from ._tension import tension_bound as tension_bound
+from ._tension import tension_from_dict as tension_from_dict
+from ._tension import tension_settled as tension_settled

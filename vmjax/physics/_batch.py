@@ -39,8 +39,9 @@ def _disjoint(y, edges):
     return xy, (edges + offset).reshape(-1, 2)
 
 
-def flat_forces(y, topo: Topology, params: Params):
-    """Forces `-dF/dr` of a batch: `y` `(B, 2, V)`, every leaf of `topo` and `params` batched.
+def flat_forces(t, y, topo: Topology, params: Params):
+    """Forces `-dF/dr` of a batch at times `t` `(B,)`: `y` `(B, 2, V)`, every leaf of `topo`
+    and `params` batched.
 
     The members are laid out as one network: vertex `v` of member `b` is `b V + v` and face `f`
     is `b (C + 2) + f`, so the face sums are single `segment_sum`s over all `B E` edges.
@@ -61,23 +62,25 @@ def flat_forces(y, topo: Topology, params: Params):
             topo.inv_sqrt_A0,
             topo.wound_scale,
             params,
+            t,
         )
 
     g = jax.grad(total)(xy)
     return -jnp.moveaxis(g.reshape(2, n_b, n_v), 1, 0) * topo.mobile[:, None, :]
 
 
-def _single_forces(y, topo: Topology, params: Params):
-    return -jax.grad(energy_xy)(y, topo, params) * topo.mobile[None, :]
+def _single_forces(t, y, topo: Topology, params: Params):
+    return -jax.grad(energy_xy)(y, topo, params, t) * topo.mobile[None, :]
 
 
 @custom_vmap
-def _forces(y, topo, params):
-    return _single_forces(y, topo, params)
+def _forces(t, y, topo, params):
+    return _single_forces(t, y, topo, params)
 
 
-def shared_forces(y, topo: Topology, params: Params):
-    """Forces of a batch `y` `(B, 2, V)` of networks that share one (unbatched) topology.
+def shared_forces(t, y, topo: Topology, params: Params):
+    """Forces of a batch `y` `(B, 2, V)` (times `t` `(B,)`) of networks that share one
+    (unbatched) topology.
 
     The batch goes on the last axis, `(2, V, B)`: each gather then fetches `B` contiguous
     values per index and each `segment_sum` adds rows of `B`, which vectorises; measured about
@@ -89,7 +92,7 @@ def shared_forces(y, topo: Topology, params: Params):
     def total(xyb):
         area, perim = face_sums(xyb, topo.edges, topo.left, topo.right, topo.n_faces)
         return energy_from_faces(
-            area.T, perim.T, topo.inv_A0, topo.inv_sqrt_A0, topo.wound_scale, params
+            area.T, perim.T, topo.inv_A0, topo.inv_sqrt_A0, topo.wound_scale, params, t
         )
 
     g = jax.grad(total)(xyb)
@@ -108,21 +111,23 @@ def _bcast(axis_size, tree, batched):
 
 
 @_forces.def_vmap
-def _forces_vmap(axis_size, in_batched, y, topo, params):
-    y_b, topo_b, params_b = in_batched
+def _forces_vmap(axis_size, in_batched, t, y, topo, params):
+    t_b, y_b, topo_b, params_b = in_batched
+    t = _bcast(axis_size, t, t_b)
     y = _bcast(axis_size, y, y_b)
     params = _bcast(axis_size, params, params_b)
     if not _any_batched(topo_b):
-        return shared_forces(y, topo, params), True
-    return flat_forces(y, _bcast(axis_size, topo, topo_b), params), True
+        return shared_forces(t, y, topo, params), True
+    return flat_forces(t, y, _bcast(axis_size, topo, topo_b), params), True
 
 
-def batched_forces(y, topo: Topology, params: Params):
-    """Forces `-dF/dr` on `y` `(2, V)`; under `vmap`, evaluated as one disjoint network.
+def batched_forces(t, y, topo: Topology, params: Params):
+    """Forces `-dF/dr` on `y` `(2, V)` at time `t`; under `vmap`, evaluated as one disjoint
+    network.
 
     Forward only (the sweep does not differentiate through its solves: `vmjax.replay` does).
     """
-    return _forces(y, topo, params)
+    return _forces(t, y, topo, params)
 
 
 def _min_edge2(y, edges, ok):

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._util import safe_sqrt
-from ..topology import Topology, tissue_topology
+from ..topology import STAR_LENGTH_FLOOR, Topology, tissue_topology
 from ._params import Params
 
 __all__ = [
@@ -54,11 +54,12 @@ def face_geometry(xy: Float[Array, "2 V"], topo: Topology):
     return face_sums(xy, topo.edges, topo.left, topo.right, topo.n_faces)
 
 
-def energy_from_faces(area, perim, inv_A0, inv_sqrt_A0, wound_scale, params: Params):
-    """Eq. 3 from face areas and perimeters `(..., C + 2)` (a leading batch axis allowed).
+def energy_from_faces(area, perim, inv_A0, inv_sqrt_A0, wound_scale, params: Params, t=0.0):
+    """Eq. 3 from face areas and perimeters `(..., C + 2)` (a leading batch axis allowed), at
+    time `t` (which only a tension profile lambda_W(t) depends on).
 
-    With a batch axis, `params` fields have shape `(B,)` (or `(B, C)` per cell) and the result
-    is the sum over the batch.
+    With a batch axis, `params` fields have shape `(B,)` (or `(B, C)` per cell), `t` is a
+    scalar or `(B,)`, and the result is the sum over the batch.
     """
     c = inv_A0.shape[-1]
     lead = area.shape[:-1]
@@ -76,22 +77,26 @@ def energy_from_faces(area, perim, inv_A0, inv_sqrt_A0, wound_scale, params: Par
     cells = (
         0.5 * per(params.k) * (a - 1.0) ** 2 + 0.5 * per(params.gamma) * (p - per(params.p0)) ** 2
     )
-    return jnp.sum(cells) + jnp.sum(params.lambda_w * perim[..., c] * wound_scale)
+    lam = params.lambda_at(t)
+    return jnp.sum(cells) + jnp.sum(lam * perim[..., c] * wound_scale)
 
 
-def energy_xy(xy, topo: Topology, params: Params):
+def energy_xy(xy, topo: Topology, params: Params, t=0.0):
     """`energy` on coordinate-major positions `(2, V)` and a `Topology` (the jitted kernel)."""
     area, perim = face_geometry(xy, topo)
-    return energy_from_faces(area, perim, topo.inv_A0, topo.inv_sqrt_A0, topo.wound_scale, params)
+    return energy_from_faces(
+        area, perim, topo.inv_A0, topo.inv_sqrt_A0, topo.wound_scale, params, t
+    )
 
 
-def energy(vertices, tissue, params: Params) -> Float[Array, ""]:
+def energy(vertices, tissue, params: Params, t=0.0) -> Float[Array, ""]:
     """Dimensionless free energy of the vertex model (Eq. 3; per-cell moduli as in Eq. 1).
 
-        F = sum_c [ k_c/2 (A_c/A0_c - 1)^2 + gamma_c/2 (P_c/sqrt(A0_c) - p0_c)^2 ]
-            + lambda_W P_W / sqrt(mean A0)
+        F(r, t) = sum_c [ k_c/2 (A_c/A0_c - 1)^2 + gamma_c/2 (P_c/sqrt(A0_c) - p0_c)^2 ]
+                  + lambda_W(t) P_W / sqrt(mean A0)
 
-    The wound is a face with no elasticity, only the line tension lambda_W on its perimeter.
+    The wound is a face with no elasticity, only the line tension lambda_W on its perimeter;
+    only a tension profile (`vmjax.Ramp`, ...) makes the energy depend on time.
 
     **Arguments:**
 
@@ -99,19 +104,21 @@ def energy(vertices, tissue, params: Params) -> Float[Array, ""]:
     - `tissue`: a `Tissue` (host network; converted on each call, so outside `jit`) or a
       `Topology` (padded device arrays; use this inside `jit`, `grad` and `vmap`).
     - `params`: a `Params`.
+    - `t`: the time (tau_mu; default 0), for a tension profile.
 
     **Returns:** the scalar free energy, in units of K A0^2.
     """
     topo = tissue if isinstance(tissue, Topology) else tissue_topology(tissue)
     x = jnp.asarray(vertices, dtype=topo.inv_A0.dtype)
-    return energy_xy(x.T, topo, params)
+    return energy_xy(x.T, topo, params, t)
 
 
-def forces(vertices, tissue, params: Params) -> Float[Array, "V 2"]:
-    """Forces `-dF/dr` on every vertex, from `jax.grad` of `energy` (fixed vertices get 0)."""
+def forces(vertices, tissue, params: Params, t=0.0) -> Float[Array, "V 2"]:
+    """Forces `-dF/dr` on every vertex at time `t`, from `jax.grad` of `energy` (fixed vertices
+    get 0)."""
     topo = tissue if isinstance(tissue, Topology) else tissue_topology(tissue)
     x = jnp.asarray(vertices, dtype=topo.inv_A0.dtype)
-    return -jax.grad(energy_xy)(x.T, topo, params).T * topo.mobile[:, None]
+    return -jax.grad(energy_xy)(x.T, topo, params, t).T * topo.mobile[:, None]
 
 
 def wound_measures(xy: Float[Array, "2 V"], topo: Topology):
@@ -132,8 +139,9 @@ def wound_measures(xy: Float[Array, "2 V"], topo: Topology):
 def star_margins(xy, edges, left, right, star_left, star_right, watch_left, watch_right, n_faces):
     """Per-edge star margins: for each unique edge, the smaller over its two faces of the
     signed distance from the face's star point `s_f` to the edge's line, relative to the face's
-    size (`2 tri / (l sqrt(sum |tri|))` with `tri` the triangle `(s_f, start, end)`; `+inf`
-    where neither side is watched or the edge has no length).
+    size (`tri / (max(l, 1e-3 sqrt(sum |tri|)) sqrt(sum |tri|))` with `tri` the triangle
+    `(s_f, start, end)`: continuous as an edge shrinks through zero length; `+inf` where
+    neither side is watched or the edge has no length).
 
     `xy` is `(2, V)` or batch-last `(2, V, B)`; the result `(E,)` or `(E, B)`. A face that is
     star-shaped about `s_f` (every margin positive) is simple and counter-clockwise, so a fold
@@ -155,13 +163,17 @@ def star_margins(xy, edges, left, right, star_left, star_right, watch_left, watc
         jnp.abs(tri_r), right, num_segments=n_faces
     )
     # The distance of the star point to each edge's line, relative to the face's size: it does
-    # not vanish when an edge shrinks (only when the point reaches the line).
+    # not vanish when an edge shrinks (only when the point reaches the line). Below
+    # `STAR_LENGTH_FLOOR` of the face's size the edge's length is floored, so that the margin of
+    # an edge shrinking through zero length (which only edges that may not T1 do) goes through
+    # zero continuously instead of jumping from +d to -d: an event's root find needs that.
     d = b - a
     length = safe_sqrt(d[0] * d[0] + d[1] * d[1])
     tiny = jnp.finfo(xy.dtype).tiny
     ok = length > 0
-    den_l = jnp.maximum(length * safe_sqrt(total[left]), tiny)
-    den_r = jnp.maximum(length * safe_sqrt(total[right]), tiny)
+    size_l, size_r = safe_sqrt(total[left]), safe_sqrt(total[right])
+    den_l = jnp.maximum(jnp.maximum(length, STAR_LENGTH_FLOOR * size_l) * size_l, tiny)
+    den_r = jnp.maximum(jnp.maximum(length, STAR_LENGTH_FLOOR * size_r) * size_r, tiny)
     m_l = jnp.where(watch_left[lift] & ok, tri_l / den_l, jnp.inf)
     m_r = jnp.where(watch_right[lift] & ok, tri_r / den_r, jnp.inf)
     return jnp.minimum(m_l, m_r)

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._custom_types import PerCell, ScalarLike
+from .._domains import DOMAINS, ArgumentError
+from ._tension import AbstractTension
 
-__all__ = ["Params"]
+__all__ = ["Params", "PARAMETERS", "check_per_cell"]
 
 
 def _is_concrete(x) -> bool:
@@ -28,8 +32,10 @@ class Params(eqx.Module):
 
     - `gamma`: perimeter-to-area stiffness ratio Gamma / (K A0) (scalar or one per cell; >= 0).
     - `p0`: target shape index P0 / sqrt(A0) (scalar or per cell).
-    - `lambda_w`: the paper's effective wound tension lambda_W = Lambda_W / (K A0^(3/2)) (scalar).
-      This is never the reference code's `lw = lambda_W / sqrt(N_W)`.
+    - `lambda_w`: the paper's effective wound tension lambda_W = Lambda_W / (K A0^(3/2)): a
+      scalar (constant, the paper's model), or a profile lambda_W(t) that builds up in time
+      (`vmjax.Ramp`, `vmjax.PiecewiseLinear`; `docs/model.md`, "A wound tension that builds
+      up"). This is never the reference code's `lw = lambda_W / sqrt(N_W)`.
     - `k`: relative area modulus K_c / K (scalar or per cell; default 1, > 0).
 
     The fields may be Python floats, numpy or JAX arrays (including tracers: `Params` is a
@@ -38,28 +44,34 @@ class Params(eqx.Module):
     **Raises:** `ValueError` for NaN or infinite values, negative `gamma` or non-positive `k`.
     """
 
-    gamma: PerCell = 1.429
-    p0: PerCell = 3.7
-    lambda_w: ScalarLike = 0.0
-    k: PerCell = 1.0
+    # The defaults: `vmjax._domains.DOMAINS`, the one definition of every argument.
+    gamma: PerCell = DOMAINS["gamma"].default
+    p0: PerCell = DOMAINS["p0"].default
+    lambda_w: ScalarLike | AbstractTension = DOMAINS["lambda_w"].default
+    k: PerCell = DOMAINS["k"].default
 
     def __check_init__(self):
-        for name in ("gamma", "p0", "lambda_w", "k"):
+        for name in PARAMETERS:
             v = getattr(self, name)
+            if isinstance(v, AbstractTension):
+                continue  # a profile checks its own fields
             if not _is_concrete(v):
                 continue
             try:
                 a = np.asarray(v, dtype=np.float64)
             except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number or an array of numbers") from None
+                raise ArgumentError(name, v, "must be a number or an array of numbers") from None
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, got {v}")
+                raise ArgumentError(name, v, "must be finite")
         if _is_concrete(self.gamma) and np.any(np.asarray(self.gamma) < 0):
-            raise ValueError(f"gamma must be >= 0, got {self.gamma}")
+            raise ArgumentError("gamma", self.gamma, "must be >= 0")
         if _is_concrete(self.k) and np.any(np.asarray(self.k) <= 0):
-            raise ValueError(f"k (area modulus) must be > 0, got {self.k}")
-        if _is_concrete(self.lambda_w) and np.ndim(self.lambda_w) != 0:
-            raise ValueError("lambda_w must be a scalar (the wound has one line tension)")
+            raise ArgumentError("k", self.k, "must be > 0 (the area modulus)")
+        lam = self.lambda_w
+        if not isinstance(lam, AbstractTension) and _is_concrete(lam) and np.ndim(lam) != 0:
+            raise ArgumentError(
+                "lambda_w", self.lambda_w, "must be a scalar (the wound has one line tension)"
+            )
 
     @classmethod
     def from_purse_string(cls, gamma, p0, lambda_ps, k=1.0) -> Params:
@@ -75,34 +87,40 @@ class Params(eqx.Module):
             a = np.asarray(x, dtype=np.float64)
             return float(a) if a.ndim == 0 else a.tolist()
 
-        return {
-            "gamma": conv(self.gamma),
-            "p0": conv(self.p0),
-            "lambda_w": conv(self.lambda_w),
-            "k": conv(self.k),
-        }
+        out = {name: conv(getattr(self, name)) for name in PARAMETERS if name != "lambda_w"}
+        lam = self.lambda_w
+        out["lambda_w"] = lam.as_dict() if isinstance(lam, AbstractTension) else conv(lam)
+        return {name: out[name] for name in PARAMETERS}
+
+    @property
+    def tension(self) -> AbstractTension | None:
+        """The tension profile, or `None` for a constant lambda_W."""
+        return self.lambda_w if isinstance(self.lambda_w, AbstractTension) else None
+
+    def lambda_at(self, t):
+        """lambda_W at time `t` (the constant, or the profile's value)."""
+        lam = self.lambda_w
+        return lam(t) if isinstance(lam, AbstractTension) else lam
 
     def astype(self, dtype) -> Params:
         """The same parameters as arrays of `dtype` (numpy for concrete values, else JAX)."""
-        conv = (
-            np.asarray
-            if all(_is_concrete(getattr(self, n)) for n in ("gamma", "p0", "lambda_w", "k"))
-            else jnp.asarray
-        )
-        return Params(
-            gamma=conv(self.gamma, dtype),
-            p0=conv(self.p0, dtype),
-            lambda_w=conv(self.lambda_w, dtype),
-            k=conv(self.k, dtype),
-        )
+        leaves = jax.tree.leaves(self)
+        conv = np.asarray if all(_is_concrete(x) for x in leaves) else jnp.asarray
+        return jax.tree.map(lambda x: conv(x, dtype), self)
 
 
 def check_per_cell(params: Params, n_cells: int) -> None:
     """Raise a clear error if a per-cell parameter array does not have one value per cell."""
-    for name in ("gamma", "p0", "k"):
+    for name in ("gamma", "p0", "k"):  # the per-cell fields (Eq. 1)
         v = getattr(params, name)
         shape = np.shape(v)
         if shape not in ((), (n_cells,)):
-            raise ValueError(
-                f"{name} must be a scalar or have one value per cell ({n_cells}), got shape {shape}"
+            raise ArgumentError(
+                name,
+                f"an array of shape {shape}",
+                f"must be a scalar or one value per cell ({n_cells})",
             )
+
+
+#: The model's parameters, in the order of `Params`' fields: the one list of their names.
+PARAMETERS = tuple(f.name for f in dataclasses.fields(Params))

@@ -6,8 +6,17 @@ values and the mean field (`docs/reproduce.md`).
 - `STUDIES`: the networks and grids of each mode; `PAPER`: the printed laws (read-only).
 """
 
-from ._run import ReproduceResult as ReproduceResult
-from ._run import reproduce as reproduce
 from ._studies import PAPER as PAPER
+from ._studies import PRESETS as PRESETS
 from ._studies import STUDIES as STUDIES
 from ._studies import Study as Study
+
+
+def __getattr__(name: str):
+    # `reproduce` and its result load JAX and equinox: only on first use, so that the command
+    # line can read `PRESETS` while it builds its parser (before equinox is configured).
+    if name in ("reproduce", "ReproduceResult"):
+        import importlib
+
+        return getattr(importlib.import_module("._run", __name__), name)
+    raise AttributeError(f"module 'vmjax.reproduce' has no attribute {name!r}")

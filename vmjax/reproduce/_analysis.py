@@ -91,12 +91,14 @@ def as_paper(table: dict) -> dict:
 
 def threshold_line(table: dict):
     """`(thresholds, fit)` of one group: the bracketed thresholds and the line through them
-    (`None` when fewer than two p0 are bracketed)."""
+    (`None` when fewer than two p0 are bracketed, or when the threshold is the same at every
+    p0, so that the line's B is undefined)."""
     th = closure_thresholds(table, group_by=GROUP_BY)
     p, lam, sig = threshold_points(th)
     if np.unique(np.round(p, 9)).size < 2:
         return th, None
-    return th, fit_threshold_line(p, lam, sig)
+    fit = fit_threshold_line(p, lam, sig, allow_flat=True)
+    return th, fit if np.isfinite(fit.B) else None
 
 
 def line_summary(fit) -> dict:
@@ -169,8 +171,7 @@ def fit_phi_w(
     """phi_W of the mean field (its time unit, Eq. 13) fitted to the simulated perimeter curves
     of up to `n_runs` closed runs spread over lambda_W at the median p0, each curve up to its
     closure (before the wound collapses). Returns `(values, summary)`."""
-    import vmjax
-    from vmjax.inference import FitData
+    from ..inference import FitData, fit
 
     rows = np.flatnonzero(np.asarray(table["outcome"]).astype(str) == "closed")
     if rows.size == 0:
@@ -189,7 +190,7 @@ def fit_phi_w(
         if np.sum(keep) < 5:
             continue
         data = FitData.from_arrays(t[keep], perimeter=perimeter[r][keep])
-        res = vmjax.fit(
+        res = fit(
             data,
             tissue,
             model="meanfield",

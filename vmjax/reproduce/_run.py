@@ -14,6 +14,7 @@ from typing import Literal
 import equinox as eqx
 import numpy as np
 
+from .._domains import ArgumentError
 from .._plotting import new_axes, rc, save
 from ._analysis import (
     as_paper,
@@ -28,6 +29,7 @@ from ._analysis import (
     t1_mask,
     threshold_line,
 )
+from ._folder import check_out, write_marker
 from ._report import write_report
 from ._studies import PAPER, STUDIES, Study
 
@@ -72,13 +74,13 @@ def _fig1(out: Path, tissues: dict) -> Path:
     """The three networks as wounded (Fig. 1), cells coloured by their number of sides."""
     from matplotlib.figure import Figure
 
-    import vmjax
+    from ..mesh import plot_tissue
 
     with rc():
         fig = Figure(figsize=(4.2 * len(tissues), 4.8), layout="constrained")
         axes = np.atleast_1d(fig.subplots(1, len(tissues)))
         for ax, (name, (title, t)) in zip(axes, tissues.items(), strict=True):
-            vmjax.plot_tissue(t, ax=ax, title=title)
+            plot_tissue(t, ax=ax, title=title)
             legend = ax.get_legend()
             handles = legend.legend_handles if legend is not None else []
             labels = [x.get_text() for x in legend.get_texts()] if legend is not None else []
@@ -92,13 +94,16 @@ def _fig1(out: Path, tissues: dict) -> Path:
 
 def _fig2_fig3(out: Path) -> tuple[Path, Path]:
     """The mean-field energy landscapes (Fig. 2) and regime diagrams (Fig. 3), with the data."""
-    import vmjax.theory as T
+    from .. import theory as T
+    from ..analysis import meanfield_energy_figure, meanfield_regimes_figure
 
     p0_values, lambdas, n_wound = (3.5, 3.6, 3.7, 3.75, 3.85), (0.0, 0.2), 10
     with rc():
-        fig2 = T.energy_figure(p0_values=p0_values, lambda_w_values=lambdas, n_wound=n_wound)
+        fig2 = meanfield_energy_figure(
+            p0_values=p0_values, lambda_w_values=lambdas, n_wound=n_wound
+        )
         p2 = Path(save(fig2, out / "fig2_energy.png", dpi=110))
-        fig3 = T.regime_diagram_figure((1, 10))
+        fig3 = meanfield_regimes_figure((1, 10))
         p3 = Path(save(fig3, out / "fig3_regimes.png", dpi=110))
     p_init = float(T.initial_wound_perimeter(n_wound=n_wound))
     x = np.linspace(0.0, 2.0, 201)
@@ -128,12 +133,12 @@ def _fig2_fig3(out: Path) -> tuple[Path, Path]:
 
 
 def _sweep(study: Study, mode: str, out: Path, resume: bool, progress: bool):
-    import vmjax
+    from ..sweeps import sweep
 
     folder = out / "sweeps" / study.name
     tissues = study.tissues(mode)
     has = (folder / "runs.csv").exists()
-    res = vmjax.sweep(
+    res = sweep(
         tissues,
         study.grid(mode),
         T_MAX,
@@ -142,7 +147,7 @@ def _sweep(study: Study, mode: str, out: Path, resume: bool, progress: bool):
         progress=progress,
         dt=study.dt,
         invalid_tissue="continue",
-        provenance=dict(study=study.name, mode=mode, network=study.network),
+        provenance=dict(study.network_settings(mode), study=study.name, mode=mode),
     )
     return tissues, res
 
@@ -151,7 +156,8 @@ def _accuracy_check(study: Study, res, tissues, n_p0: int = 3) -> dict:
     """The sweep's Euler step against an adaptive solve: a few of its runs with T1s (the
     smallest, middle and largest p0, each at the largest and the middle lambda_W) simulated
     again with Bosh3 at rtol 1e-7 on the first network, outcomes and closure times compared."""
-    import vmjax
+    from ..dynamics import simulate
+    from ..physics import Params
 
     table = res.table
     on = t1_mask(table, True) & (np.asarray(table["tissue"]).astype(str) == tissues[0].name)
@@ -168,9 +174,9 @@ def _accuracy_check(study: Study, res, tissues, n_p0: int = 3) -> dict:
                 picks.append(int(hit[0]))
     rows_out, agree, rel = [], 0, []
     for i in picks:
-        params = vmjax.Params(float(table["gamma"][i]), float(table["p0"][i]),
+        params = Params(float(table["gamma"][i]), float(table["p0"][i]),
                               float(table["lambda_w"][i]))  # fmt: skip
-        r = vmjax.simulate(tissues[0].tissue, params, T_MAX, rtol=1e-7, atol=1e-9,
+        r = simulate(tissues[0].tissue, params, T_MAX, rtol=1e-7, atol=1e-9,
                            invalid_tissue="continue")  # fmt: skip
         same = r.outcome == str(table["outcome"][i])
         agree += same
@@ -192,7 +198,7 @@ def _accuracy_check(study: Study, res, tissues, n_p0: int = 3) -> dict:
 
 def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> dict:
     """Figs. 4 (T1s on and off side by side), 5 and 6a of one study."""
-    from ..analysis import plot_perimeter_traces, plot_regime_diagram, plot_threshold_fit
+    from ..analysis import plot_perimeter_traces, plot_sweep_diagram, plot_threshold_fit
 
     paths = {}
     table = res.table
@@ -203,7 +209,7 @@ def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> d
         axes = fig.subplots(1, 2)
         for ax, t1 in zip(axes, (True, False), strict=True):
             sub = rows(table, t1_mask(table, t1))
-            plot_regime_diagram(as_paper(sub), ax=ax, theory_kwargs=theory_kwargs)
+            plot_sweep_diagram(as_paper(sub), ax=ax, theory_kwargs=theory_kwargs)
             paper = PAPER[study.name]
             p = np.unique(np.asarray(sub["p0"], dtype=float))
             lam = np.asarray(sub["lambda_w"], dtype=float)
@@ -247,7 +253,8 @@ def _study_figures(study: Study, res, mf: dict, law_on, law_off, out: Path) -> d
         axes = fig.subplots(1, 2)
         for ax, t1, (th, line) in zip(axes, (True, False), (law_on, law_off), strict=True):
             if line is None:
-                ax.text(0.5, 0.5, "fewer than 2 bracketed p0: no line", ha="center")
+                ax.text(0.5, 0.5, "no threshold line: fewer than 2 bracketed p0,\n"
+                        "or the same threshold at every p0", ha="center")  # fmt: skip
                 continue
             plot_threshold_fit(th, line, ax=ax, theory_kwargs=theory_kwargs)
             paper = PAPER[study.name]
@@ -423,7 +430,9 @@ def reproduce(
     paper's resolution and 10 networks (about 9,900). Every figure is a PNG in `out`, the data
     behind it in `out/data/` (CSV, tissues as JSON) and the sweeps in `out/sweeps/<study>/`,
     written as they run: `resume=True` continues an interrupted call (finished sweeps are read
-    back).
+    back). `out/reproduce.json` records the mode and studies of the call that wrote the
+    folder: a later call writes there only with the same (`resume` to continue its sweeps),
+    and never into a folder holding anything else.
 
     The model is never tuned towards the printed values: where they differ, the report says by
     how much and what the measured variations (a shorter t_max, another definition of
@@ -431,9 +440,10 @@ def reproduce(
 
     **Arguments:**
 
-    - `out`: the output folder (created).
+    - `out`: the output folder (created): new, empty, or the folder of a `reproduce` call of
+      the same mode and studies.
     - `mode`: `"quick"` or `"full"`.
-    - `resume`: continue the sweeps already in `out` (their settings must match).
+    - `resume`: continue the `reproduce` run in `out` (its mode and studies must match).
     - `progress`: a progress line per stage and the sweeps' progress bars on stderr.
     - `studies`: the studies of Figs. 4-6 (default `STUDIES`; smaller ones for a test). Each
       study's `name` must be a key of `PAPER`; the first three are drawn in Fig. 1.
@@ -444,22 +454,26 @@ def reproduce(
 
     **Raises:**
 
-    - `ValueError`: an unknown `mode`; a sweep already in `out` without `resume`.
+    - `vmjax.ArgumentError`, before anything runs or is written: an unknown `mode`; a study
+      without a printed law; an `out` that cannot be written, holds anything but a
+      `reproduce` run of this mode and these studies, or holds its sweeps without `resume`;
+      `resume` without such a run in `out`.
     """
     import jax
 
-    import vmjax
+    from .. import __version__
 
     if mode not in ("quick", "full"):
-        raise ValueError(f"mode must be 'quick' or 'full', got {mode!r}")
-    out = Path(out)
-    if not resume:
-        done = [s.name for s in studies if (out / "sweeps" / s.name / "runs.csv").exists()]
-        if done:
-            raise ValueError(
-                f"{out} already holds the sweeps of {', '.join(done)}: continue them with "
-                "resume=True (--resume) or choose another folder"
+        raise ArgumentError("mode", mode, "must be 'quick' or 'full'")
+    for study in studies:
+        if study.name not in PAPER:
+            raise ArgumentError(
+                "studies",
+                ArgumentError.NO_VALUE,
+                f"study {study.name!r}: no printed law to compare ({sorted(PAPER)})",
             )
+    out = Path(out)
+    write_marker(out, check_out(out, mode, resume, studies))
     (out / "data").mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     figures: dict[str, Path] = {}
@@ -467,9 +481,6 @@ def reproduce(
 
     _log(progress, f"[1/{2 + len(studies)}] Fig. 1: the networks")
     t0 = time.perf_counter()
-    for study in studies:
-        if study.name not in PAPER:
-            raise ValueError(f"study {study.name!r}: no printed law to compare ({sorted(PAPER)})")
     figures["fig1_tissues"] = _fig1(
         out,
         {
@@ -504,7 +515,7 @@ def reproduce(
         figures={k: os.path.relpath(v, out) for k, v in figures.items()},
         timings=timings,
         versions=dict(
-            vmjax=vmjax.__version__,
+            vmjax=__version__,
             jax=jax.__version__,
             python=platform.python_version(),
             machine=f"{platform.machine()}, {os.cpu_count()} CPUs, {jax.default_backend()}",

@@ -63,10 +63,16 @@ def wound_obs(net, x) -> np.ndarray:
 
 def _star_points(arrays, ne, x, n_faces):
     e = arrays["edges"][:ne]
-    s = np.zeros((n_faces, 2))
-    np.add.at(s, arrays["left"][:ne], arrays["star_left"][:ne, None] * x[e[:, 0]])
-    np.add.at(s, arrays["right"][:ne], arrays["star_right"][:ne, None] * x[e[:, 1]])
-    return s
+    left, right = arrays["left"][:ne], arrays["right"][:ne]
+    wl, wr = arrays["star_left"][:ne], arrays["star_right"][:ne]
+    a, b = x[e[:, 0]], x[e[:, 1]]
+    return np.stack(
+        [
+            np.bincount(left, wl * a[:, i], n_faces) + np.bincount(right, wr * b[:, i], n_faces)
+            for i in range(2)
+        ],
+        axis=1,
+    )
 
 
 def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound) -> float:
@@ -85,10 +91,16 @@ def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound)
         a0 = 0.5 * np.sum(_cross(p, pn))
         a1 = 0.5 * np.sum(_cross(p, dun) + _cross(du, pn))
         a2 = 0.5 * np.sum(_cross(du, dun))
+        # A level already met at the step's start (by the round's sign, in its precision, it
+        # was not: round-off, in float32) is crossed there.
         if np.isfinite(close):
-            roots.append(_first_root(np.array(a0 - close), np.array(a1), np.array(a2)))
+            c0 = a0 - close
+            roots.append(0.0 if c0 <= 0 else _first_root(np.array(c0), np.array(a1), np.array(a2)))
         if np.isfinite(opn):
-            roots.append(_first_root(np.array(opn - a0), np.array(-a1), np.array(-a2)))
+            c0 = opn - a0
+            roots.append(
+                0.0 if c0 <= 0 else _first_root(np.array(c0), np.array(-a1), np.array(-a2))
+            )
     if t1 or watch_folds:
         a0, b0 = x_a[e[:, 0]], x_a[e[:, 1]]
         ua, ub = u[e[:, 0]], u[e[:, 1]]
@@ -161,7 +173,19 @@ def _mask(net, x, levels, l_min, measure, t1, watch_folds, np_dtype) -> np.ndarr
 
 
 def locate_stop(
-    net, x_a, x_b, t_a, t_b, levels, l_min, measure, t1, watch_folds, np_dtype, wound=True
+    net,
+    x_a,
+    x_b,
+    t_a,
+    t_b,
+    levels,
+    l_min,
+    measure,
+    t1,
+    watch_folds,
+    np_dtype,
+    wound=True,
+    use_t1=True,
 ):
     """The stop of a member whose round ended on a crossing over the step `(t_a, t_b]` from
     positions `x_a` to `x_b` (`(V, 2)` float64): a `StopPoint`.
@@ -170,7 +194,8 @@ def locate_stop(
     and `watch_folds` say which conditions to locate (those the round saw met at the step's
     end: the wound's levels, the shortest T1-eligible edge, the fold watch); `np_dtype` is the
     run's precision (the time and the positions are interpolated in it, as the round's diffrax
-    interpolation would). The stop mask is recognised among all of the run's conditions.
+    interpolation would). The stop mask is recognised among all of the run's conditions
+    (a T1 only if `use_t1`: the run performs T1s).
     """
     u = x_b - x_a
     s = _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound)
@@ -180,7 +205,7 @@ def locate_stop(
     c = np_dtype(stop.coeff(t))
     xa = x_a.astype(np_dtype)
     stop.x = (xa + c * (x_b.astype(np_dtype) - xa)).astype(np.float64)
-    stop.mask = _mask(net, stop.x, levels, l_min, measure, True, True, np_dtype)
+    stop.mask = _mask(net, stop.x, levels, l_min, measure, use_t1, True, np_dtype)
     return stop
 
 

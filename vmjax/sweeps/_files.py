@@ -20,11 +20,12 @@ import time
 
 import numpy as np
 
+from .._domains import ArgumentError, DataError
 from .._util import atomic_json, json_default, versions
 from ._grid import run_key
 from ._result import COLUMNS, SweepResult
 
-__all__ = ["SweepWriter", "read_existing", "load_sweep", "tissue_path"]
+__all__ = ["SweepWriter", "columns", "read_existing", "load_sweep", "tissue_path"]
 
 
 def tissue_path(out, name: str) -> str:
@@ -46,6 +47,7 @@ _FLOAT = (
     "area_final",
     "t_final",
 )
+_FLOAT = _FLOAT + ("k", "lambda_0", "lambda_1", "t_on", "t_ramp", "dt")
 _INT = ("run", "seed", "wound_cells", "n_t1", "n_steps")
 _BOOL = ("t1",)
 
@@ -65,7 +67,7 @@ def _parse(col: str, s: str):
         return int(s)
     if col in _BOOL:
         if s not in ("true", "false"):
-            raise ValueError(f"bad boolean {s!r}")
+            raise DataError(f"bad boolean {s!r}")
         return s == "true"
     return s
 
@@ -74,16 +76,18 @@ class SweepWriter:
     """Writes a sweep's files under `out` as runs complete."""
 
     def __init__(self, out, config: dict, t_grid: np.ndarray, fresh: bool):
-        self.columns = COLUMNS
+        self.columns = columns(config)
         self.out = os.fspath(out)
         self.t_grid = np.asarray(t_grid)
         os.makedirs(self.out, exist_ok=True)
         self.csv_path = os.path.join(self.out, "runs.csv")
         self.parts = os.path.join(self.out, "traces.parts")
         if fresh and os.path.exists(self.csv_path):
-            raise ValueError(
-                f"{self.out} already holds a sweep (runs.csv): continue it with resume "
-                "(--resume) or choose another output directory"
+            raise ArgumentError(
+                "out",
+                os.fspath(self.out),
+                "already holds a sweep (runs.csv)",
+                "continue it with resume (--resume) or choose another output directory",
             )
         os.makedirs(self.parts, exist_ok=True)
         if fresh or not os.path.exists(self.csv_path):
@@ -175,7 +179,14 @@ def _my_share(config: dict) -> int:
     return len(range(i, n, p))
 
 
-def _read_csv(path: str) -> list[dict]:
+def columns(config: dict) -> tuple[str, ...]:
+    """The columns of a sweep's `runs.csv`: the contract's `COLUMNS`, then the parameter
+    columns its grid adds (`config["columns"]`: a ramp's parameters, `k`, `tension`) and the
+    results it adds (`config["result_columns"]`: `dt`, the step of a fixed-step run)."""
+    return COLUMNS + tuple(config.get("columns", ())) + tuple(config.get("result_columns", ()))
+
+
+def _read_csv(path: str, extra: tuple = ()) -> list[dict]:
     with open(path, newline="") as f:
         text = f.read()
     lines = text.splitlines(keepends=True)
@@ -186,17 +197,17 @@ def _read_csv(path: str) -> list[dict]:
         header = next(reader)
     except StopIteration:
         return []
-    missing = [c for c in COLUMNS if c not in header]
+    missing = [c for c in COLUMNS + tuple(extra) if c not in header]
     if missing:
-        raise ValueError(f"{path} is not a vmjax runs.csv: missing columns {missing}")
+        raise DataError(f"{path} is not a vmjax runs.csv: missing columns {missing}")
     rows = []
     for n, rec in enumerate(reader, start=2):
         if len(rec) != len(header):
-            raise ValueError(f"{path}, line {n}: expected {len(header)} fields, got {len(rec)}")
+            raise DataError(f"{path}, line {n}: expected {len(header)} fields, got {len(rec)}")
         try:
             rows.append({c: _parse(c, v) for c, v in zip(header, rec)})
         except ValueError as e:
-            raise ValueError(f"{path}, line {n}: {e}") from None
+            raise DataError(f"{path}, line {n}: {e}") from None
     return rows
 
 
@@ -214,7 +225,7 @@ def _read_traces(out: str) -> dict[int, np.ndarray]:
                 tr = np.stack([z["area"], z["perimeter"]], axis=-1)
                 runs = z["run"]
         except Exception as e:  # zipfile, pickle or key errors of a damaged file
-            raise ValueError(f"{path} is damaged or not a vmjax traces.npz ({e})") from None
+            raise DataError(f"{path} is damaged or not a vmjax traces.npz ({e})") from None
         for r, v in zip(runs, tr):
             traces[int(r)] = v
     for p in sorted(glob.glob(os.path.join(out, "traces.parts", "part-*.npz"))):
@@ -252,40 +263,41 @@ def read_existing(out, config: dict, runs: list[dict]):
         return {}, {}
     if not os.path.exists(meta_path):
         if _read_csv(csv_path):
-            raise ValueError(f"{out} has runs.csv but no sweep.json: cannot check it is this sweep")
+            raise DataError(f"{out} has runs.csv but no sweep.json: cannot check it is this sweep")
         return {}, {}
     with open(meta_path) as f:
         try:
             old = json.load(f)["config"]
         except (json.JSONDecodeError, KeyError):
-            raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
+            raise DataError(f"{meta_path} is not a vmjax sweep.json") from None
     a, b = (
         _comparable(json.loads(json.dumps(old))),
         _comparable(json.loads(json.dumps(config, default=json_default))),
     )
     diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
     if diff:
-        raise ValueError(
+        raise DataError(
             f"{out} holds a different sweep (differs in {', '.join(diff)}): resume it with "
             "the same settings, or choose another output directory"
         )
     traces = _read_traces(out)
     by_run = {r["run"]: r for r in runs}
     rows: dict[int, dict] = {}
-    for row in _read_csv(csv_path):
+    extra = tuple(config.get("columns", ()))
+    for row in _read_csv(csv_path, extra):
         spec = by_run.get(row["run"])
         i, p = config.get("process", [0, 1])
-        if spec is None or run_key(spec) != run_key(row) or row["run"] % p != i:
-            raise ValueError(f"{csv_path}: run {row['run']} does not belong to this sweep's grid")
+        if spec is None or run_key(spec, extra) != run_key(row, extra) or row["run"] % p != i:
+            raise DataError(f"{csv_path}: run {row['run']} does not belong to this sweep's grid")
         if row["run"] in traces:  # a row without its traces is rerun
             rows[row["run"]] = row
     # Rewrite runs.csv clean: no torn line, no duplicates, only runs with traces.
     tmp = csv_path + ".tmp"
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(COLUMNS)
+        w.writerow(columns(config))
         for r in sorted(rows):
-            w.writerow([_fmt(rows[r][c]) for c in COLUMNS])
+            w.writerow([_fmt(rows[r][c]) for c in columns(config)])
     os.replace(tmp, csv_path)
     return rows, {r: traces[r] for r in rows}
 
@@ -300,7 +312,7 @@ def load_sweep(out):
     out = os.fspath(out)
     dirs = sorted(glob.glob(os.path.join(out, "process-*")))
     if dirs and os.path.exists(os.path.join(out, "runs.csv")):
-        raise ValueError(f"{out} holds both a single-process sweep and process-* folders")
+        raise DataError(f"{out} holds both a single-process sweep and process-* folders")
     dirs = dirs or [out]
     rows: dict[int, dict] = {}
     configs = []
@@ -311,15 +323,15 @@ def load_sweep(out):
         csv_path = os.path.join(d, "runs.csv")
         meta_path = os.path.join(d, "sweep.json")
         if not os.path.exists(csv_path) or not os.path.exists(meta_path):
-            raise ValueError(f"{d} holds no vmjax sweep (runs.csv and sweep.json)")
+            raise DataError(f"{d} holds no vmjax sweep (runs.csv and sweep.json)")
         with open(meta_path) as f:
             try:
                 config = json.load(f)["config"]
             except (json.JSONDecodeError, KeyError):
-                raise ValueError(f"{meta_path} is not a vmjax sweep.json") from None
+                raise DataError(f"{meta_path} is not a vmjax sweep.json") from None
         configs.append(config)
         tr = _read_traces(d)
-        for row in _read_csv(csv_path):
+        for row in _read_csv(csv_path, tuple(config.get("columns", ()))):
             if row["run"] in tr:
                 rows[row["run"]] = row
                 traces[row["run"]] = tr[row["run"]]
@@ -329,11 +341,11 @@ def load_sweep(out):
     if len(dirs) > 1 or n_proc > 1:
         found = sorted(int(c.get("process", [0, 1])[0]) for c in configs)
         if found != list(range(n_proc)):
-            raise ValueError(f"{out}: expected process-0 .. process-{n_proc - 1}, found {found}")
+            raise DataError(f"{out}: expected process-0 .. process-{n_proc - 1}, found {found}")
         if any(_comparable(c) != _comparable(configs[0]) for c in configs):
-            raise ValueError(f"{out}: the process-* folders hold different sweeps")
+            raise DataError(f"{out}: the process-* folders hold different sweeps")
     order = sorted(rows)
-    table = {c: np.array([rows[i][c] for i in order]) for c in COLUMNS}
+    table = {c: np.array([rows[i][c] for i in order]) for c in columns(configs[0])}
     tr = np.array([traces[i] for i in order]).reshape(len(order), len(t), 2)
     return SweepResult(
         table=table,

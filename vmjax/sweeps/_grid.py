@@ -2,83 +2,172 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
+import json
 from collections.abc import Sequence
 
 import equinox as eqx
 import numpy as np
 
+from .._domains import ArgumentError
 from ..mesh import Tissue
+from ..physics import PARAMETERS, AbstractTension, Params, Ramp
 
-__all__ = ["GRID_KEYS", "NamedTissue", "expand_grid", "grid_values", "named_tissues", "run_key"]
+__all__ = [
+    "GRID_KEYS",
+    "PARAM_KEYS",
+    "RAMP_KEYS",
+    "NamedTissue",
+    "columns_of",
+    "expand_grid",
+    "grid_values",
+    "named_tissues",
+    "run_key",
+]
 
-#: Parameters that a sweep grid may vary (per-run options included).
-GRID_KEYS = ("gamma", "p0", "lambda_w", "t1")
-_DEFAULTS = dict(gamma=1.429, p0=3.7, lambda_w=0.0)
+#: The model parameters a grid may vary: `vmjax.Params`' fields (lambda_w: numbers, or tension
+#: profiles such as `vmjax.PiecewiseLinear`).
+PARAM_KEYS = PARAMETERS
+#: A ramp's parameters (`vmjax.Ramp`): a grid with them sweeps a ramped wound tension.
+RAMP_KEYS = Ramp.parameters()
+#: Everything a sweep grid may vary (per-run options included).
+GRID_KEYS = PARAM_KEYS + RAMP_KEYS + ("t1",)
+#: The defaults of the parameters a grid leaves out: `vmjax.Params`' own.
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Params)}
 
 
 class NamedTissue(eqx.Module):
     """A network with the name and seed that label its rows in a sweep's table.
 
     **Fields:** `name` (e.g. `"hex"`, `"voronoi-3"`), `tissue` (a wounded `Tissue`), `seed`
-    (the generator's seed, -1 when there is none).
+    (the generator's seed, -1 when there is none), `failure` (why the network could not be
+    prepared, e.g. its relaxation before wounding folded a cell; its runs are then recorded as
+    failed with this status; `None` when it is fine).
     """
 
     name: str
     tissue: Tissue
     seed: int = -1
+    failure: str | None = None
 
 
 def grid_values(name: str, v) -> list:
+    """The values of grid axis `name` (a number or a sequence; bools for `t1`; tension
+    profiles allowed for `lambda_w`), checked: not empty, finite, distinct.
+
+    **Raises:** `vmjax.ArgumentError` naming `grid[name]`.
+    """
     if name == "t1":
         vals = [v] if isinstance(v, (bool, np.bool_)) else list(v)
         if not vals or any(not isinstance(b, (bool, np.bool_)) for b in vals):
-            raise ValueError(f"grid['t1'] must be True, False or a list of them, got {v!r}")
+            raise ArgumentError("grid['t1']", v, "must be True, False or a list of them")
         return [bool(b) for b in vals]
+    items = [v] if isinstance(v, AbstractTension) or np.ndim(v) == 0 else list(v)
+    if name == "lambda_w" and any(isinstance(x, AbstractTension) for x in items):
+        if not items:
+            raise ArgumentError("grid['lambda_w']", ArgumentError.NO_VALUE, "is empty")
+        return [x if isinstance(x, AbstractTension) else grid_values(name, x)[0] for x in items]
     try:
-        a = np.asarray(v, dtype=np.float64).reshape(-1)
+        a = np.asarray(items, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"grid[{name!r}] must be a number or a sequence of numbers") from None
+        raise ArgumentError(
+            f"grid[{name!r}]", v, "must be a number or a sequence of numbers"
+        ) from None
     if a.size == 0:
-        raise ValueError(f"grid[{name!r}] is empty")
+        raise ArgumentError(f"grid[{name!r}]", ArgumentError.NO_VALUE, "is empty")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"grid[{name!r}] has NaN or infinite values: {a.tolist()}")
+        raise ArgumentError(f"grid[{name!r}]", a.tolist(), "has NaN or infinite values")
     if name == "gamma" and np.any(a < 0):
-        raise ValueError(f"grid['gamma'] must be >= 0, got {a.tolist()}")
+        raise ArgumentError("grid['gamma']", a.tolist(), "must be >= 0")
     if len(np.unique(a)) != a.size:
-        raise ValueError(f"grid[{name!r}] has repeated values: {a.tolist()}")
+        raise ArgumentError(f"grid[{name!r}]", a.tolist(), "has repeated values")
     return [float(x) for x in a]
 
 
-def expand_grid(grid: dict, tissues: Sequence[NamedTissue], t1_default: bool) -> list[dict]:
-    """Every combination of the grid with every tissue, in a fixed order (the `run` index)."""
+def _axes(grid: dict, t1_default: bool) -> dict:
+    """The grid's axes, every parameter given (absent ones at their defaults)."""
     if not isinstance(grid, dict):
-        raise ValueError("grid must be a dict such as {'p0': [...], 'lambda_w': [...]}")
+        raise ArgumentError(
+            "grid", type(grid).__name__, "must be a dict such as {'p0': [...], 'lambda_w': [...]}"
+        )
     unknown = set(grid) - set(GRID_KEYS)
     if unknown:
-        raise ValueError(f"unknown grid keys {sorted(unknown)}; allowed: {list(GRID_KEYS)}")
-    axes = {k: grid_values(k, grid[k]) if k in grid else [_DEFAULTS[k]] for k in _DEFAULTS}
-    axes["t1"] = grid_values("t1", grid.get("t1", t1_default))
-    runs = []
-    for ti, (g, p, lam, t1) in itertools.product(
-        range(len(tissues)),
-        itertools.product(axes["gamma"], axes["p0"], axes["lambda_w"], axes["t1"]),
-    ):
-        nt = tissues[ti]
-        runs.append(
-            dict(
-                run=len(runs),
-                gamma=g,
-                p0=p,
-                lambda_w=lam,
-                tissue=nt.name,
-                seed=int(nt.seed),
-                wound_cells=int(nt.tissue.n_wound_cells),
-                t1=t1,
-                tissue_index=ti,
-            )
+        raise ArgumentError(
+            "grid", sorted(unknown), f"unknown grid keys; allowed: {list(GRID_KEYS)}"
         )
+    ramp = [k for k in RAMP_KEYS if k in grid]
+    if ramp and (len(ramp) < len(RAMP_KEYS) or "lambda_w" in grid):
+        raise ArgumentError(
+            "grid",
+            sorted(grid),
+            f"a ramped tension needs all of {list(RAMP_KEYS)} (values or lists) and no lambda_w",
+        )
+    keys = PARAM_KEYS + (RAMP_KEYS if ramp else ())
+    axes = {k: grid_values(k, grid[k]) if k in grid else [_DEFAULTS[k]] for k in keys}
+    if ramp:
+        del axes["lambda_w"]
+    axes["t1"] = grid_values("t1", grid.get("t1", t1_default))
+    return axes
+
+
+def columns_of(grid: dict) -> tuple[str, ...]:
+    """The parameter columns a sweep of `grid` adds to the contract's (`COLUMNS`): `k` when it
+    is swept, a ramp's four parameters, and `tension` (the profile's JSON record) when the
+    tension is not a constant."""
+    extra = ["k"] if "k" in grid else []
+    if any(k in grid for k in RAMP_KEYS):
+        extra += list(RAMP_KEYS) + ["tension"]
+    elif "lambda_w" in grid and any(
+        isinstance(x, AbstractTension) for x in np.atleast_1d(np.asarray(grid["lambda_w"], object))
+    ):
+        extra += ["tension"]
+    return tuple(extra)
+
+
+def _run_params(values: dict) -> tuple[Params, dict]:
+    """The `Params` of one grid point and its columns (`lambda_w`: a profile's final value)."""
+    lam = values.get("lambda_w")
+    if "lambda_0" in values:
+        lam = Ramp(*(values[k] for k in RAMP_KEYS))
+    params = Params(gamma=values["gamma"], p0=values["p0"], lambda_w=lam, k=values["k"])
+    cols = {k: v for k, v in values.items() if k != "lambda_w"}
+    if isinstance(lam, AbstractTension):
+        cols["lambda_w"] = float(lam.final)
+        cols["tension"] = json.dumps(lam.as_dict())
+    else:
+        cols["lambda_w"] = float(lam)
+        cols["tension"] = ""
+    return params, cols
+
+
+def expand_grid(grid: dict, tissues: Sequence[NamedTissue], t1_default: bool) -> list[dict]:
+    """Every combination of the grid with every tissue, in a fixed order (the `run` index).
+
+    **Returns:** one dict per run: `run`, the parameter columns (`gamma`, `p0`, `lambda_w`,
+    `k`, and a ramp's parameters and `tension` where swept), `tissue`, `seed`, `wound_cells`,
+    `t1`, `tissue_index` and `params` (the run's `vmjax.Params`).
+    """
+    axes = _axes(grid, t1_default)
+    names = [k for k in axes if k != "t1"]
+    runs = []
+    for ti in range(len(tissues)):
+        nt = tissues[ti]
+        for combo in itertools.product(*(axes[k] for k in names), axes["t1"]):
+            params, cols = _run_params(dict(zip(names, combo[:-1])))
+            runs.append(
+                dict(
+                    run=len(runs),
+                    **cols,
+                    tissue=nt.name,
+                    seed=int(nt.seed),
+                    wound_cells=int(nt.tissue.n_wound_cells),
+                    t1=combo[-1],
+                    tissue_index=ti,
+                    params=params,
+                )
+            )
     return runs
 
 
@@ -102,24 +191,26 @@ def named_tissues(tissues) -> list[NamedTissue]:
         if isinstance(t, Tissue):
             t = NamedTissue(f"tissue-{i}", t)
         if not isinstance(t, NamedTissue):
-            raise ValueError(
-                f"tissues[{i}] must be a Tissue or NamedTissue, got {type(t).__name__}"
+            raise ArgumentError(
+                f"tissues[{i}]", type(t).__name__, "must be a Tissue or NamedTissue"
             )
         if not t.tissue.has_wound:
-            raise ValueError(f"tissue {t.name!r} has no wound: use vmjax.make_wound first")
+            raise ArgumentError("tissues", t.name, "has no wound", "use vmjax.make_wound first")
         out.append(t)
     if not out:
-        raise ValueError("no tissues to sweep over")
+        raise ArgumentError("tissues", ArgumentError.NO_VALUE, "no tissues to sweep over")
     names = [t.name for t in out]
     if len(set(names)) != len(names):
-        raise ValueError(f"tissue names must be unique, got {names}")
+        raise ArgumentError("tissues", names, "names must be unique")
     return out
 
 
-def run_key(spec: dict) -> str:
-    """Identity of a run (tissue and parameters), checked on resume."""
-    return "|".join(
-        [str(spec["tissue"])]
-        + [f"{float(spec[k]):.12g}" for k in ("gamma", "p0", "lambda_w")]
-        + [str(bool(spec["t1"]))]
-    )
+def run_key(spec: dict, extra: Sequence[str] = ()) -> str:
+    """Identity of a run (tissue, parameters, the `extra` parameter columns of its sweep and
+    `t1`), checked on resume."""
+    parts = [str(spec["tissue"])]
+    for k in ("gamma", "p0", "lambda_w", *extra):
+        v = spec[k]
+        parts.append(str(v) if isinstance(v, str) else f"{float(v):.12g}")
+    parts.append(str(bool(spec["t1"])))
+    return "|".join(parts)

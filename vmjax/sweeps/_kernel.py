@@ -12,7 +12,10 @@ the exact crossing on that step's linear interpolant and recognises the stop the
 
 The controller's state is carried from round to round on the host (`diffrax.ConstantStepSize`
 state, opaque here), so a round boundary is invisible: a member takes the steps `simulate`'s
-segment would, whatever `steps_per_round`.
+segment would, whatever `steps_per_round`. Each member has its own step (`RoundState.dt`) and
+keeps the largest local error estimate of its steps (`step_error`, the accuracy watch of
+`vmjax.dynamics._watch`); a crossing of the fold watch alone is answered inside the loop
+(`vmjax.sweeps._stars`): the member goes on from there with its face's new star point.
 
 Forces are `jax.grad` of Eq. 3 on unique edges in this layout (one scatter of the shoelace
 terms and lengths into the faces; the fold watch's star points in a second one, outside the
@@ -24,20 +27,69 @@ flat network with vertex `v` of member `b` at `v B + b`. `docs/sweep.md` has the
 
 from __future__ import annotations
 
+import copy
+import functools
 from typing import NamedTuple
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["FixedStepConfig", "clip_floor", "fixed_step_round"]
+from ..physics import AbstractTension
+from ._stars import answer_star
+
+__all__ = [
+    "FixedStepConfig",
+    "RoundState",
+    "clip_floor",
+    "fixed_step_round",
+    "step_error",
+    "tension_values",
+]
+
+
+class RoundState(eqx.Module):
+    """What a round reads of every member, by name (arrays with the members on the first
+    axis; numpy buffers on the host, updated in place between rounds).
+
+    **Fields:** `t` (the member's time), `t_next` (the next step's end, fixed-step rounds),
+    `t_end` (the end of its current segment: `t_max`, or the time a tension profile settles and
+    the open stop is armed) and `t_clip` (`t_end` less 100 ulps, where diffrax rounds a step's
+    end to `t_end`), `dt` (its Euler step: the accuracy watch may have refined it), the
+    wound's `close` and `open` levels and its measure scale `m0`, the model's `gamma`, `p0`
+    and `k`, `tension`: the wound tension as an `AbstractTension`
+    whose leaves carry the members' axis (a constant lambda_W is the `Ramp` from lambda_W to
+    lambda_W, which equals it exactly), and `star_ok`: whether the device may answer the
+    member's fold-watch crossings (`vmjax.sweeps._stars`; none of its faces is out of the
+    watch).
+    """
+
+    t: jax.Array
+    t_next: jax.Array
+    t_end: jax.Array
+    t_clip: jax.Array
+    dt: jax.Array
+    close: jax.Array
+    open: jax.Array
+    m0: jax.Array
+    gamma: jax.Array
+    p0: jax.Array
+    k: jax.Array
+    tension: AbstractTension
+    star_ok: jax.Array
+
+
+def tension_values(state: RoundState, t):
+    """Every member's lambda_W at its time `t` `(B,)`."""
+    return jax.vmap(lambda prof, ti: prof(ti))(state.tension, t)
 
 
 class FixedStepConfig(NamedTuple):
-    """Static configuration of a fixed-step round (hashable: part of the jit cache key)."""
+    """Static configuration of a fixed-step round (hashable: part of the jit cache key; the
+    step `dt` is each member's, in its `RoundState`)."""
 
-    dt: float
     steps: int  # steps per round at most
     measure: str  # "area" or "perimeter"
     use_t1: bool
@@ -45,6 +97,9 @@ class FixedStepConfig(NamedTuple):
     n_cells: int  # C (faces C + 2: cells, wound, dummy)
     n_vertices: int
     shared: bool
+    # Fold-watch crossings answered on the device per iteration and device (0: none;
+    # `vmjax.sweeps._stars`): the flat layout only.
+    device_stars: int = 0
 
 
 def _sqrt0(l2):
@@ -89,21 +144,38 @@ class _Batch:
         self.star_left, self.star_right = col(topo["star_left"]), col(topo["star_right"])
         self.watch_left, self.watch_right = col(topo["watch_left"]), col(topo["watch_right"])
 
-    # -- gathers and scatters of the layout (the rows of one scatter or gather move together)
+    def with_stars(self, star_left, star_right) -> _Batch:
+        """This batch with other star weights `(E, B)` (the round's own, in its loop)."""
+        new = copy.copy(self)
+        new.star_left, new.star_right = star_left, star_right
+        return new
+
+    # -- gathers and scatters of the layout (the rows of one scatter or gather move together:
+    # in the flat layout, member b's entry of vertex or face i is row i B + b of a `(n B, r)`
+    # table, so that a gather or scatter moves its `r` values at once, 1.6x faster than `r`
+    # scalar ones, `docs/sweep.md`)
+    def _rows(self, values):
+        """`(n, r, B)` as the flat layout's table `(n B, r)`."""
+        n, r, b = values.shape
+        return jnp.transpose(values, (0, 2, 1)).reshape(n * b, r)
+
+    def _unrows(self, rows, n):
+        """A flat table `(n B, r)` as `(n, r, B)`."""
+        return jnp.transpose(rows.reshape(n, self.n_b, -1), (0, 2, 1))
+
     def at(self, y, idx):
         """Positions `y` `(V, 2, B)` at vertex indices `idx` of the layout: `(n, 2, B)`."""
         if self.cfg.shared:
             return y[idx]
-        return jnp.stack([y[:, i].reshape(-1)[idx] for i in range(2)], axis=1)
+        return jnp.transpose(self._rows(y)[idx], (0, 2, 1))
 
     def _scatter(self, values, idx, n):
         """Sums of rows `values` `(m, r, B)` into `n` slots by `idx`: `(n, r, B)`."""
         seg = jax.ops.segment_sum
         if self.cfg.shared:
             return seg(values, idx, num_segments=n)
-        idx = idx.reshape(-1)
-        rows = [values[:, j].reshape(-1) for j in range(values.shape[1])]
-        return jnp.stack([seg(v, idx, num_segments=n * self.n_b).reshape(n, -1) for v in rows], 1)
+        out = seg(self._rows(values), idx.reshape(-1), num_segments=n * self.n_b)
+        return self._unrows(out, n)
 
     def to_faces(self, left, right):
         """Sums of per-edge rows `(E, r, B)` into the left and right faces: `(F, r, B)`."""
@@ -114,8 +186,8 @@ class _Batch:
         """Per-face rows `table` `(F, r, B)` at each edge's left and right face: `(E, r, B)`."""
         if self.cfg.shared:
             return table[self.left], table[self.right]
-        flat = [table[:, j].reshape(-1) for j in range(table.shape[1])]
-        return tuple(jnp.stack([v[idx] for v in flat], axis=1) for idx in (self.left, self.right))
+        rows = self._rows(table)
+        return tuple(jnp.transpose(rows[idx], (0, 2, 1)) for idx in (self.left, self.right))
 
     def to_vertices(self, ga, gb):
         """Sum of per-edge vectors `(E, 2, B)` at the edges' start and end vertices."""
@@ -146,7 +218,8 @@ def _geometry(bt: _Batch, y) -> _Geometry:
 
 def _energy(bt: _Batch, y, par):
     """Eq. 3 summed over the batch's members (each member's gradient is its own), and, as
-    auxiliary values, the faces' star points (fold watch) and the unique-edge geometry."""
+    auxiliary values, the faces' star points (fold watch) and the unique-edge geometry.
+    `par` is `(gamma, p0, lambda_W, k)` per member (lambda_W at the member's time)."""
     cfg = bt.cfg
     gamma, p0, lam, k = par
     c = cfg.n_cells
@@ -219,137 +292,262 @@ def fixed_step_round(cfg: FixedStepConfig, solver, controller):
     """The round of one device's share of the batch, as a function of
     `(scalars, topology, y, state, ctrl, fresh)`:
 
-    - `scalars`: `(t_max, t_clip, l_min, k_exit)` (`t_clip`: `t_max` less 100 ulps, where
-      diffrax rounds a step's end to `t_max`; `k_exit`: the round ends once this many members
-      have stopped); `topology`: dict of the topology leaves (batched on their first axis
-      unless `cfg.shared`);
-    - per member (first axis): positions `y` `(B, 2, V)`, `state` `(B, 9)`: time, next step
-      end, closure and opening levels, measure scale, gamma, p0, lambda_W and k; the step
-      controller's state `ctrl` (a pytree of `(B,)` leaves) and `fresh` (a new segment starts
-      at the time: the controller is initialised there).
+    - `scalars`: `(l_min, k_exit)` (`k_exit`: the round ends once this many members have
+      stopped); `topology`: dict of the topology leaves (batched on their first axis unless
+      `cfg.shared`);
+    - per member (first axis): positions `y` `(B, 2, V)`, `state` a `RoundState` (its time,
+      next step end, segment end, step, levels and parameters); the step controller's state
+      `ctrl` (a pytree of `(B,)` leaves) and `fresh` (a new segment starts at the time: the
+      controller is initialised there).
 
     `solver` must be `diffrax.Euler()` and `controller` a `diffrax.ConstantStepSize()`.
 
     **Returns:** a dict, per member (first axis): the new `y` and the state before the last
     step, `y_prev` (a stopped member's last step goes from `y_prev` to `y`); `times` `(B, 3)`:
-    the time, the time before the last step and the next step's end; `ctrl`; `flags` `(B, 6)`:
+    the time, the time before the last step and the next step's end; `ctrl`; `flags` `(B, 7)`:
     steps taken, stopped on a condition, which conditions were met at the stop (the wound's
-    levels, a T1 edge, the fold watch), and the round's iterations `n` on this device; the
-    track `track_t` `(B, S)` and `track_w` `(B, S, W, 2)`: the time and the wound's vertices
-    at the start of each of the `n` iterations, from which the host records the trace
-    (`record_track`).
+    levels, a T1 edge, the fold watch), the round's iterations `n` on this device and the
+    fold-watch crossings answered on the device (`vmjax.sweeps._stars`); `watch`, the largest
+    local error estimate of its steps (`step_error`); with `cfg.device_stars`, its star
+    weights `star_left`, `star_right` `(B, E)`; the track `track_t` `(B, S)` and `track_w`
+    `(B, S, W, 2)`: the time and the wound's vertices at the start of each of the `n`
+    iterations, from which the host records the trace (`record_track`).
     """
     if not isinstance(solver, diffrax.Euler):
         raise ValueError(f"the fixed-step round needs diffrax.Euler, got {type(solver).__name__}")
-    # Euler evaluates the field once per step, at the step's start, where the forces have just
-    # been computed with the stop conditions (they share the geometry): the term's field is
-    # those forces, passed as `args`.
-    terms = diffrax.ODETerm(lambda t, y, forces: forces)
-    error_order = solver.error_order(terms)
-    n_steps_max = cfg.steps
+    if cfg.device_stars and (cfg.shared or not cfg.watch_folds):
+        raise ValueError("device star points need the flat layout and the fold watch")
 
-    def sweep_round(scalars, topo, y, state, ctrl, fresh):
-        t_max, t_clip, l_min = scalars[0], scalars[1], scalars[2]
-        k_exit = scalars[3].astype(jnp.int32)
-        y = jnp.transpose(y, (2, 1, 0))  # (B, 2, V) -> (V, 2, B)
-        n_b = y.shape[-1]
-        bt = _Batch(cfg, topo, n_b)
-        state = state.T
-        t, t_next = state[0], state[1]
-        levels = (state[2], state[3], state[4])
-        par = (state[5], state[6], state[7], state[8])
-        dtype = y.dtype
-        # Per-member times meet the states `(V, 2, B)` in diffrax's solver and controller as
-        # `(1, 1, B)` (explicit ranks); they are `(B,)` elsewhere.
-        m3 = lambda v: v[None, None]  # noqa: E731
-        # A new segment: the controller starts there, as diffeqsolve's would.
-        t_first, ctrl0 = controller.init(terms, m3(t), t_max, y, cfg.dt, None, solver.func, None)
-        ctrl0 = jax.tree.map(lambda a: jnp.broadcast_to(a, (1, 1, n_b)), ctrl0)
-        ctrl = jax.tree.map(lambda a, b: jnp.where(m3(fresh), a, m3(b)), ctrl0, ctrl)
-        t_next = jnp.where(fresh, jnp.minimum(t_first[0, 0], t_max), t_next)
-
-        def body(c):
-            forces, signs, w = _step(bt, c["y"], par, levels, l_min)
-            sign = jnp.min(signs, axis=0)
-            i = c["i"]
-            track_t = jax.lax.dynamic_update_index_in_dim(c["track_t"], c["t"], i, 0)
-            track_w = jax.lax.dynamic_update_index_in_dim(c["track_w"], w, i, 0)
-            check = c["run"] & c["pending"]
-            # diffrax's test for a terminating event: the condition went from > 0 to <= 0.
-            crossed = check & (jnp.sign(c["sign"]) > 0) & (jnp.sign(sign) <= 0)
-            finished = check & ~crossed & (c["t"] >= t_max)
-            run = c["run"] & ~crossed & ~finished
-            n_stopped = c["n_stopped"] + jnp.sum(crossed | finished, dtype=jnp.int32)
-            go = run & (i < n_steps_max) & (n_stopped < k_exit)
-            # One Euler step of every member (kept where `go`; a `lax.cond` skipping it when
-            # no member goes on costs more than it saves), by diffrax's solver, the step's end
-            # by its controller (and rounded to t_max as diffeqsolve does).
-            t0, t1 = m3(c["t"]), m3(c["t_next"])
-            y1 = solver.step(terms, t0, t1, c["y"], forces, None, False)[0]
-            _, t1, t2, _, ctrl1, _ = controller.adapt_step_size(
-                t0, t1, c["y"], y1, forces, None, error_order, c["ctrl"]
-            )
-            t1, t2 = jnp.minimum(t1[0, 0], t_max), t2[0, 0]
-            t2 = jnp.where(t2 > t_clip, t_max, t2)
-            sel = lambda new, old: jnp.where(go, new, old)  # noqa: E731
-            sel3 = lambda new, old: jnp.where(m3(go), new, old)  # noqa: E731
-            return dict(
-                i=i + 1,
-                y_prev=sel3(c["y"], c["y_prev"]),
-                y=sel3(y1, c["y"]),
-                t_prev=sel(c["t"], c["t_prev"]),
-                t=sel(t1, c["t"]),
-                t_next=sel(t2, c["t_next"]),
-                ctrl=jax.tree.map(sel3, ctrl1, c["ctrl"]),
-                sign=sel(sign, c["sign"]),
-                pending=go,
-                run=run,
-                # Which conditions are met at the step's end (the host locates those).
-                met=jnp.where(crossed[None], signs <= 0, c["met"]),
-                n_steps=c["n_steps"] + go.astype(jnp.int32),
-                n_stopped=n_stopped,
-                track_t=track_t,
-                track_w=track_w,
-            )
-
-        n_w = bt.wound.shape[0]
-        init = dict(
-            i=jnp.asarray(0, jnp.int32),
-            y_prev=y,
-            y=y,
-            t_prev=t,
-            t=t,
-            t_next=t_next,
-            ctrl=ctrl,
-            sign=jnp.zeros(n_b, dtype),
-            pending=jnp.zeros(n_b, bool),
-            run=t < t_max,
-            met=jnp.zeros((3, n_b), bool),
-            n_steps=jnp.zeros(n_b, jnp.int32),
-            n_stopped=jnp.asarray(0, jnp.int32),
-            track_t=jnp.zeros((n_steps_max + 1, n_b), dtype),
-            track_w=jnp.zeros((n_steps_max + 1, n_w, 2, n_b), dtype),
+    def sweep_round(scalars, topo, y, state: RoundState, ctrl, fresh):
+        rnd = _Round(cfg, solver, controller, scalars, topo, y, state)
+        c = jax.lax.while_loop(
+            lambda c: (c["i"] == 0) | jnp.any(c["pending"]), rnd.body, rnd.init(ctrl, fresh)
         )
-        c = jax.lax.while_loop(lambda c: (c["i"] == 0) | jnp.any(c["pending"]), body, init)
-        stopped = jnp.any(c["met"], axis=0)
-        n_iter = jnp.broadcast_to(c["i"], (n_b,))
-        flags = [c["n_steps"][None], stopped[None], c["met"], n_iter[None]]
-        flags = jnp.concatenate([f.astype(jnp.int32) for f in flags])
-        return dict(
-            y=jnp.transpose(c["y"], (2, 1, 0)),
-            y_prev=jnp.transpose(c["y_prev"], (2, 1, 0)),
-            times=jnp.stack([c["t"], c["t_prev"], c["t_next"]], axis=1),
-            ctrl=jax.tree.map(lambda a: a[0, 0], c["ctrl"]),
-            flags=flags.T,  # steps, stopped, the conditions met, the round's iterations
-            track_t=c["track_t"].T,
-            track_w=jnp.transpose(c["track_w"], (3, 0, 1, 2)),
-        )
+        return rnd.outputs(c)
 
     return sweep_round
 
 
-def clip_floor(t_max: float, np_dtype) -> np.ndarray:
-    """`t_max` less 100 ulps: diffrax rounds a step's end above it to `t_max`."""
+def _m3(v):
+    """Per-member values `(B,)` as `(1, 1, B)`, where they meet states `(V, 2, B)` in diffrax's
+    solver and controller (explicit ranks)."""
+    return v[None, None]
+
+
+class _Round:
+    """One round's loop (`fixed_step_round`): its set-up, iteration and outputs."""
+
+    def __init__(self, cfg, solver, controller, scalars, topo, y, state: RoundState):
+        self.cfg, self.solver, self.controller = cfg, solver, controller
+        # Euler evaluates the field once per step, at the step's start, where the forces have
+        # just been computed with the stop conditions (they share the geometry): the term's
+        # field is those forces, passed as `args`.
+        self.terms = diffrax.ODETerm(lambda t, y, forces: forces)
+        self.error_order = solver.error_order(self.terms)
+        self.l_min, self.k_exit = scalars[0], scalars[1].astype(jnp.int32)
+        self.y0 = jnp.transpose(y, (2, 1, 0))  # (B, 2, V) -> (V, 2, B)
+        self.n_b = self.y0.shape[-1]
+        self.topo, self.state = topo, state
+        self.bt = _Batch(cfg, topo, self.n_b)
+        self.levels = (state.close, state.open, state.m0)
+
+    def start(self, t, y):
+        """The step controller's state and first step end of segments starting at `t`."""
+        t_first, ctrl0 = self.controller.init(
+            self.terms, _m3(t), _m3(self.state.t_end), y, _m3(self.state.dt), None,
+            self.solver.func, None,
+        )  # fmt: skip
+        ctrl0 = jax.tree.map(lambda a: jnp.broadcast_to(a, (1, 1, self.n_b)), ctrl0)
+        return jnp.minimum(t_first[0, 0], self.state.t_end), ctrl0
+
+    def init(self, ctrl, fresh):
+        st, y, n_b, dtype = self.state, self.y0, self.n_b, self.y0.dtype
+        # A new segment: the controller starts there, as diffeqsolve's would.
+        t_first, ctrl0 = self.start(st.t, y)
+        ctrl = jax.tree.map(lambda a, b: jnp.where(_m3(fresh), a, _m3(b)), ctrl0, ctrl)
+        n_s, n_w = self.cfg.steps + 1, self.bt.wound.shape[0]
+        c = dict(
+            i=jnp.asarray(0, jnp.int32),
+            y_prev=y,
+            y=y,
+            t_prev=st.t,
+            t=st.t,
+            t_next=jnp.where(fresh, t_first, st.t_next),
+            ctrl=ctrl,
+            sign=jnp.zeros(n_b, dtype),
+            pending=jnp.zeros(n_b, bool),
+            run=st.t < st.t_end,
+            met=jnp.zeros((3, n_b), bool),
+            n_steps=jnp.zeros(n_b, jnp.int32),
+            n_stopped=jnp.asarray(0, jnp.int32),
+            watch=jnp.zeros(n_b, dtype),
+            answers=jnp.zeros(n_b, jnp.int32),
+            track_t=jnp.zeros((n_s, n_b), dtype),
+            track_w=jnp.zeros((n_s, n_w, 2, n_b), dtype),
+        )
+        if self.cfg.device_stars:
+            c.update(star_l=self.bt.star_left, star_r=self.bt.star_right)
+        return c
+
+    def body(self, c):
+        cfg, st, bt = self.cfg, self.state, self.bt
+        if cfg.device_stars:
+            bt = bt.with_stars(c["star_l"], c["star_r"])
+        par = (st.gamma, st.p0, tension_values(st, c["t"]), st.k)
+        forces, signs, w = _step(bt, c["y"], par, self.levels, self.l_min)
+        sign = jnp.min(signs, axis=0)
+        i, t_max = c["i"], st.t_end
+        check = c["run"] & c["pending"]
+        # The accuracy watch: the local error of the step that ended here (`step_error`).
+        err = step_error(forces, c["y"], c["y_prev"], c["t"] - c["t_prev"])
+        watch = jnp.maximum(c["watch"], jnp.where(c["pending"], err, 0.0))
+        # diffrax's test for a terminating event: the condition went from > 0 to <= 0.
+        crossed = check & (jnp.sign(c["sign"]) > 0) & (jnp.sign(sign) <= 0)
+        y_cur, t_cur, ctrl_cur, t_next = c["y"], c["t"], c["ctrl"], c["t_next"]
+        answered = jnp.zeros(self.n_b, bool)
+        extra = {}
+        if cfg.device_stars:  # a crossing of the fold watch alone: answered here if it can be
+            met = signs <= 0
+            alone = crossed & met[2] & ~met[0] & ~met[1] & st.star_ok
+            answered, y_cur, t_cur, star_l, star_r = self.answer(c, alone)
+            crossed = crossed & ~answered
+            t_first, ctrl0 = self.start(t_cur, y_cur)
+            ctrl_cur = jax.tree.map(lambda a, b: jnp.where(_m3(answered), a, b), ctrl0, ctrl_cur)
+            t_next = jnp.where(answered, t_first, t_next)
+            w = jnp.where(answered[None, None], _wound(bt, y_cur)[0], w)
+            extra = dict(star_l=star_l, star_r=star_r)
+        track_t = jax.lax.dynamic_update_index_in_dim(c["track_t"], t_cur, i, 0)
+        track_w = jax.lax.dynamic_update_index_in_dim(c["track_w"], w, i, 0)
+        finished = check & ~crossed & ~answered & (t_cur >= t_max)
+        run = c["run"] & ~crossed & ~finished
+        n_stopped = c["n_stopped"] + jnp.sum(crossed | finished, dtype=jnp.int32)
+        # A member answered on the device goes on at the next iteration, from its crossing.
+        go = run & ~answered & (i < cfg.steps) & (n_stopped < self.k_exit)
+        # One Euler step of every member (kept where `go`; a `lax.cond` skipping it when no
+        # member goes on costs more than it saves), by diffrax's solver, the step's end by its
+        # controller (and rounded to t_max as diffeqsolve does).
+        t0, t1 = _m3(t_cur), _m3(t_next)
+        y1 = self.solver.step(self.terms, t0, t1, y_cur, forces, None, False)[0]
+        _, t1, t2, _, ctrl1, _ = self.controller.adapt_step_size(
+            t0, t1, y_cur, y1, forces, None, self.error_order, ctrl_cur
+        )
+        t1, t2 = jnp.minimum(t1[0, 0], t_max), t2[0, 0]
+        t2 = jnp.where(t2 > st.t_clip, t_max, t2)
+        sel = lambda new, old: jnp.where(go, new, old)  # noqa: E731
+        sel3 = lambda new, old: jnp.where(_m3(go), new, old)  # noqa: E731
+        return dict(
+            i=i + 1,
+            y_prev=sel3(y_cur, c["y_prev"]),
+            y=sel3(y1, y_cur),
+            t_prev=sel(t_cur, c["t_prev"]),
+            t=sel(t1, t_cur),
+            t_next=sel(t2, t_next),
+            ctrl=jax.tree.map(sel3, ctrl1, ctrl_cur),
+            sign=sel(sign, c["sign"]),
+            pending=go,
+            run=run,
+            # Which conditions are met at the step's end (the host locates those).
+            met=jnp.where(crossed[None], signs <= 0, c["met"]),
+            n_steps=c["n_steps"] + go.astype(jnp.int32),
+            n_stopped=n_stopped,
+            watch=watch,
+            answers=c["answers"] + answered.astype(jnp.int32),
+            track_t=track_t,
+            track_w=track_w,
+            **extra,
+        )
+
+    def answer(self, c, alone):
+        """The fold-watch crossings `alone` answered on the device (`answer_star`), for up to
+        `cfg.device_stars` members of this iteration (the others stop for the host):
+        `(answered, y, t, star_left, star_right)`, the members' state from there."""
+        k, n_b, st = self.cfg.device_stars, self.n_b, self.state
+        keep = (c["y"], c["t"], c["star_l"], c["star_r"])
+
+        def handle(_):
+            idx = jnp.nonzero(alone, size=k, fill_value=0)[0]
+            take = jnp.arange(k) < jnp.sum(alone)
+            hit = 1e-6 if c["y"].dtype == jnp.float64 else 1e-3
+
+            def one(x0, x1, t0, t1, t_end, tp, sl, sr, lev):
+                tp = dict(tp, n_cells=self.cfg.n_cells)
+                return answer_star(
+                    x0, x1, t0, t1, t_end, tp, sl, sr, lev, self.l_min, self.cfg.measure, hit
+                )
+
+            ok, t_e, x_e, sl, sr = jax.vmap(one)(
+                jnp.transpose(c["y_prev"][:, :, idx], (2, 0, 1)),
+                jnp.transpose(c["y"][:, :, idx], (2, 0, 1)),
+                c["t_prev"][idx],
+                c["t"][idx],
+                st.t_end[idx],
+                {key: self.topo[key][idx] for key in _STAR_FIELDS},
+                c["star_l"][:, idx].T,
+                c["star_r"][:, idx].T,
+                tuple(v[idx] for v in self.levels),
+            )
+            tgt = jnp.where(ok & take, idx, n_b)  # the others are dropped
+            answered = jnp.zeros(n_b, bool).at[tgt].set(True, mode="drop")
+            y = c["y"].at[:, :, tgt].set(jnp.transpose(x_e, (1, 2, 0)), mode="drop")
+            t = c["t"].at[tgt].set(t_e, mode="drop")
+            star_l = c["star_l"].at[:, tgt].set(sl.T, mode="drop")
+            star_r = c["star_r"].at[:, tgt].set(sr.T, mode="drop")
+            return answered, y, t, star_l, star_r
+
+        def skip(_):
+            return (jnp.zeros(n_b, bool),) + keep
+
+        return jax.lax.cond(jnp.any(alone), handle, skip, None)
+
+    def outputs(self, c):
+        stopped = jnp.any(c["met"], axis=0)
+        n_iter = jnp.broadcast_to(c["i"], (self.n_b,))
+        flags = [c["n_steps"][None], stopped[None], c["met"], n_iter[None], c["answers"][None]]
+        flags = jnp.concatenate([f.astype(jnp.int32) for f in flags])
+        out = dict(
+            y=jnp.transpose(c["y"], (2, 1, 0)),
+            y_prev=jnp.transpose(c["y_prev"], (2, 1, 0)),
+            times=jnp.stack([c["t"], c["t_prev"], c["t_next"]], axis=1),
+            ctrl=jax.tree.map(lambda a: a[0, 0], c["ctrl"]),
+            # steps, stopped, the conditions met, the round's iterations, device answers
+            flags=flags.T,
+            watch=c["watch"],
+            track_t=c["track_t"].T,
+            track_w=jnp.transpose(c["track_w"], (3, 0, 1, 2)),
+        )
+        if self.cfg.device_stars:
+            out.update(star_left=c["star_l"].T, star_right=c["star_r"].T)
+        return out
+
+
+#: The topology fields a device star answer reads (`answer_star`).
+_STAR_FIELDS = (
+    "edges", "left", "right", "t1_ok", "wound", "wound_scale", "watch_left", "watch_right",
+)  # fmt: skip
+
+
+def step_error(forces, y1, y0, h):
+    """The local error estimate of the Euler steps from `y0` to `y1` (`(V, 2, B)`, steps `h`
+    `(B,)`), with `forces` the field at `y1`: `max_v |h f(y1) - (y1 - y0)| / 2`, the size of the
+    step's second-order term `h^2 |f'| / 2` (`(B,)`, distance units)."""
+    d = h[None, None] * forces - (y1 - y0)
+    return 0.5 * jnp.sqrt(jnp.max(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1], axis=0))
+
+
+def clip_floor(t_max, np_dtype) -> np.ndarray:
+    """`t_max` (a number or an array) less 100 ulps: diffrax rounds a step's end above it to
+    `t_max`."""
+    if np.ndim(t_max) == 0:
+        return _clip_floor(float(t_max), np.dtype(np_dtype).str)
+    return _clip_floor_array(t_max, np_dtype)
+
+
+@functools.lru_cache(maxsize=256)
+def _clip_floor(t_max: float, dtype: str):
+    return _clip_floor_array(t_max, np.dtype(dtype).type)
+
+
+def _clip_floor_array(t_max, np_dtype) -> np.ndarray:
     t = np.asarray(t_max, dtype=np_dtype)
     for _ in range(100):
         t = np.nextafter(t, np.asarray(-np.inf, dtype=np_dtype))

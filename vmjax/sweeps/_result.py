@@ -37,19 +37,22 @@ class SweepResult(eqx.Module):
 
     **Fields:**
 
-    - `table`: dict of column arrays, one row per run in grid order (`COLUMNS`; `closure_time`
-      NaN when the wound never closed).
+    - `table`: dict of column arrays, one row per run in grid order (`COLUMNS`, then the
+      grid's parameter columns and, with a fixed step, `dt`: the step the run used, which the
+      accuracy watch may have refined; `closure_time` NaN when the wound never closed).
     - `t`: `(T,)` the common time grid of the traces (tau_mu).
     - `area`, `perimeter`: `(N, T)` wound area (units of mean A0) and perimeter (units of
       sqrt(mean A0)) of each run on `t`; NaN after the run stopped.
     - `config`: the sweep's configuration (JSON-able; also written to `sweep.json`).
     - `out`: the output directory, or `None`.
     - `timing`: where this call's time went (seconds; empty for `load_sweep`): `rounds`,
-      `rounds_s` (inside the jitted rounds, the first one's tracing and compilation
-      included), `host_s` (the host's work around them: set-up, refills, files, and the
-      members that stopped), of which `stops_s` on the `stops` members that stopped on an
-      event or finished (with a fixed step: locating the stop, T1s, fold checks, outcomes),
-      and `total_s`; not written to the files.
+      `rounds_s` (dispatching the jitted rounds and waiting for them, the first one's tracing
+      and compilation included), `host_s` (the host's work around them: set-up, refills,
+      files, and the members that stopped), of which `stops_s` on the `stops` members that
+      stopped on an event or finished (with a fixed step: locating the stop, T1s, fold checks,
+      outcomes), `idle_s` (with a fixed step: the time the devices had no round to run, an
+      estimate), `groups` (the groups of slots taking turns on the devices) and `total_s`;
+      not written to the files.
     """
 
     table: dict

@@ -18,11 +18,20 @@ import dataclasses
 import jax
 import numpy as np
 
-from .._results import RESULTS, failure_status
-from ..dynamics import OutcomeState, RunOptions, after_segment, check_folds
+from .._results import RESULTS, Outcome
+from ..dynamics import (
+    MAX_REFINEMENTS,
+    OutcomeState,
+    RunOptions,
+    after_segment,
+    check_folds,
+    watch_exceeded,
+)
+from ..physics import AbstractTension, PiecewiseLinear, Ramp, tension_settled
 from ..topology import TOPOLOGY_FIELDS, Capacity, Network, TopologyError, pad_to, remodel
 from ._events import locate_stop, record_track, wound_obs
 from ._grid import NamedTissue
+from ._kernel import RoundState, clip_floor
 
 __all__ = [
     "Member",
@@ -30,6 +39,7 @@ __all__ = [
     "advance",
     "advance_fixed",
     "batch_capacity",
+    "batch_tension",
     "new_member",
     "template",
 ]
@@ -65,6 +75,13 @@ class Member:
     k_next: int = 1
     fresh: bool = True
     wound_scale: float = 1.0  # 1 / sqrt(mean A0): the unit of the wound's perimeter
+    dt: float = 0.0  # the Euler step (fixed-step rounds)
+    tension: list | None = None  # its wound tension's leaves in the batch's structure
+    # The accuracy watch (`vmjax.dynamics._watch`): the largest local error estimate of a step
+    # so far, the step's halvings, and whether the run starts again with half the step.
+    watch: float = 0.0
+    refinements: int = 0
+    restep: bool = False
 
 
 def batch_capacity(named: list[NamedTissue]) -> Capacity:
@@ -94,22 +111,24 @@ def template(nt: NamedTissue, t1: bool, opts: RunOptions, caps: Capacity) -> dic
     net = Network(tissue, capacity=caps)
     x = np.array(tissue.vertices, dtype=np.float64)
     events: list = []
-    status = None
-    if t1:
+    status = None  # (RESULTS item, detail) of a run that fails at once
+    if nt.failure is not None:
+        status = (RESULTS.invalid_tissue, f"(before wounding: {nt.failure})")
+    if t1 and status is None:
         ops: list = []
         try:
             remodel(net, x, opts.l_min, opts.l_new, 0.0, events, ops)
             if ops and ops[-1][0] == "collapse":
                 raise TopologyError("the wound is a triangle shorter than l_min at t = 0")
         except TopologyError as e:
-            status = failure_status(RESULTS.topology_error, f"(initial network: {e})")
+            status = (RESULTS.topology_error, f"(initial network: {e})")
+    note = None  # an invalid initial network under invalid_tissue="continue"
     if opts.watch_folds and status is None:
         problems, _ = net.fold_check(x)
         if problems:
             f, problem = problems[0]
-            status = failure_status(
-                RESULTS.invalid_tissue, f"(initial network: {net.face_name(f)} {problem})"
-            )
+            text = (RESULTS.invalid_tissue, f"(initial network: {net.face_name(f)} {problem})")
+            status, note = (None, text) if opts.invalid_tissue == "continue" else (text, None)
     fixed = np.array(tissue.fixed, dtype=bool)
     m = (tissue.wound_area(), tissue.wound_perimeter())
     return dict(
@@ -118,6 +137,7 @@ def template(nt: NamedTissue, t1: bool, opts: RunOptions, caps: Capacity) -> dic
         x=x,
         events=events,
         status=status,
+        note=note,
         arrays=_padded(net, t1, caps, opts.np_dtype),
         fixed=fixed,
         x_fixed=x[fixed].copy(),
@@ -127,11 +147,19 @@ def template(nt: NamedTissue, t1: bool, opts: RunOptions, caps: Capacity) -> dic
     )
 
 
-def new_member(tpl: dict, spec, opts: RunOptions, n_t: int) -> Member:
+def new_member(tpl: dict, spec, opts: RunOptions, n_t: int, refinements: int = 0) -> Member:
+    """A run's member at t = 0 from its tissue's `template`; with `refinements`, its Euler step
+    is `dt / 2^refinements` (the accuracy watch's re-run)."""
     m0 = tpl["m0"]
-    st = OutcomeState(close_level=opts.closure_ratio * m0, open_level=opts.open_ratio * m0)
+    st = OutcomeState(
+        close_level=opts.closure_ratio * m0,
+        open_level=opts.open_ratio * m0,
+        open_from=tension_settled(spec["params"].lambda_w),
+    )
     if tpl["status"] is not None:
-        st.outcome, st.status = "failed", tpl["status"]
+        st.fail(*tpl["status"])
+    elif tpl["note"] is not None:
+        st.note(*tpl["note"])
     return Member(
         spec=spec,
         net=tpl["net"].copy(),
@@ -149,30 +177,74 @@ def new_member(tpl: dict, spec, opts: RunOptions, n_t: int) -> Member:
         arrays=tpl["arrays"],
         topo_id=("tissue", spec["tissue_index"], bool(spec["t1"])),
         wound_scale=float(tpl["arrays"]["wound_scale"]),
+        dt=(opts.dt or 0.0) / 2**refinements,
+        refinements=refinements,
     )
+
+
+def batch_tension(lam, template=None) -> AbstractTension:
+    """The wound tension `lam` (a number or a profile) in the structure that every member of a
+    batch shares: a constant lambda_W is `Ramp(lambda_W, lambda_W, 0, 1)` (equal to it exactly),
+    or, in a batch of `PiecewiseLinear` profiles (`template`), one with all its values at
+    lambda_W."""
+    if isinstance(lam, AbstractTension):
+        return lam
+    lam = float(lam)
+    if isinstance(template, PiecewiseLinear):
+        return PiecewiseLinear(template.times, np.full(np.shape(template.times), lam))
+    return Ramp(lam, lam, 0.0, 1.0)
 
 
 class SlotPool:
     """`n_slots` slots and the batched host buffers of a round (slot-major).
 
-    A free slot idles at `t0 = t_max` (zero steps).
+    A free slot idles at `t = t_end = t_max` (zero steps). `state` is the `RoundState` of every
+    slot (numpy buffers, updated in place); `tension` the structure its wound tensions share
+    (`batch_tension`).
     """
 
-    def __init__(self, n_slots: int, caps: Capacity, opts: RunOptions, ctrl=None, t_grid=None):
+    def __init__(
+        self, n_slots: int, caps: Capacity, opts: RunOptions, ctrl=None, t_grid=None, tension=None
+    ):
         np_dtype = opts.np_dtype
         self.t_grid = t_grid
         self.n_slots, self.caps, self.opts = n_slots, caps, opts
         self.members: list[Member | None] = [None] * n_slots
         self.y = np.zeros((n_slots, 2, caps.vertices), dtype=np_dtype)
         self.topo: dict = {k: None for k in TOPOLOGY_FIELDS}
-        # Per slot: time, next step end (fixed-step rounds), closure and opening levels,
-        # measure scale, (gamma, p0, lambda_w, k); one array, columns as views.
-        self.state = np.zeros((n_slots, 9), dtype=np_dtype)
-        self.t0, self.t_next = self.state[:, 0], self.state[:, 1]
-        self.close, self.opn, self.m0 = self.state[:, 2], self.state[:, 3], self.state[:, 4]
-        self.par = self.state[:, 5:9]
-        self.t0[:], self.t_next[:] = opts.t_max, opts.t_max
-        self.close[:], self.opn[:], self.m0[:], self.par[:, 3] = -np.inf, np.inf, 1.0, 1.0
+
+        def full(v):
+            return np.full(n_slots, v, dtype=np_dtype)
+
+        t_max = opts.t_max
+        template = batch_tension(0.0 if tension is None else tension, tension)
+        self.state = RoundState(
+            t=full(t_max),
+            t_next=full(t_max),
+            t_end=full(t_max),
+            t_clip=full(clip_floor(t_max, np_dtype)),
+            dt=full(1.0 if opts.dt is None else opts.dt),
+            close=full(-np.inf),
+            open=full(np.inf),
+            m0=full(1.0),
+            gamma=full(0.0),
+            p0=full(1.0),
+            k=full(1.0),
+            tension=jax.tree.map(
+                lambda a: np.broadcast_to(np.asarray(a, np_dtype), (n_slots,) + np.shape(a)).copy(),
+                template,
+            ),
+            star_ok=np.zeros(n_slots, dtype=bool),
+        )
+        self.tension = template
+        # The state's numpy buffers by name, and the tension's leaves: written slot by slot
+        # (plain dict access: an equinox Module's attributes cost more on the hot path).
+        self.buffers = {
+            f.name: getattr(self.state, f.name)
+            for f in dataclasses.fields(self.state)
+            if f.name != "tension"
+        }
+        self.tension_leaves = jax.tree.leaves(self.state.tension)
         self.wound_grown = False  # the wound capacity grew: templates are stale
         # Fixed-step rounds (`ctrl`: the step controller's state, a pytree of (n_slots,) leaves):
         # the buffers then hold the members' current state between rounds.
@@ -198,18 +270,35 @@ class SlotPool:
             self.topo[k][i] = a[k]
         self.y[i] = 0.0
         self.y[i, :, : len(mem.x)] = mem.x.T
-        self.t0[i] = mem.t
-        s = mem.spec
-        self.par[i] = (s["gamma"], s["p0"], s["lambda_w"], 1.0)
-        self.close[i], self.opn[i], self.m0[i] = mem.st.close_level, mem.st.open_level, mem.m0
+        st, params = self.buffers, mem.spec["params"]  # (the state's arrays, by name)
+        st["t"][i] = mem.t
+        self.set_end(i, mem)
+        st["gamma"][i], st["p0"][i], st["k"][i] = params.gamma, params.p0, params.k
+        st["dt"][i] = mem.dt
+        if mem.tension is None:  # its leaves in the batch's structure, once per run
+            mem.tension = jax.tree.leaves(batch_tension(params.lambda_w, self.tension))
+        for a, b in zip(self.tension_leaves, mem.tension):
+            a[i] = b
+        st["close"][i], st["open"][i] = mem.st.close_level, mem.st.open_level
+        st["m0"][i] = mem.m0
+        # The device answers the fold watch's crossings while every face is in the watch, or
+        # once the status has noted a fold (the host's exact checks of the faces out of the
+        # watch could then change nothing: a run keeps its first note).
+        st["star_ok"][i] = self.opts.watch_folds and (not mem.net.unwatched or not mem.st.ok)
         self.fresh[i] = mem.fresh
+
+    def set_end(self, i: int, mem: Member) -> None:
+        """Slot `i`'s segment end: `t_max`, or the time its open stop is armed."""
+        t_end = mem.st.gate(self.opts.t_max)
+        self.buffers["t_end"][i] = t_end
+        self.buffers["t_clip"][i] = clip_floor(t_end, self.opts.np_dtype)
 
     def store(self, res: dict) -> None:
         """Take a fixed-step round's state of every slot (positions, times, controller) and
         record the members' traces over the steps it accepted (`record_track`)."""
         self.y[...] = res["y"]
-        self.t0[...] = res["times"][:, 0]
-        self.t_next[...] = res["times"][:, 2]
+        self.state.t[...] = res["times"][:, 0]
+        self.state.t_next[...] = res["times"][:, 2]
         self.fresh[...] = False
         for a, b in zip(jax.tree.leaves(self.ctrl), jax.tree.leaves(res["ctrl"])):
             a[...] = b
@@ -217,6 +306,13 @@ class SlotPool:
         if not slots:
             return
         mems = [self.members[i] for i in slots]
+        if "star_left" in res:  # star points the device chose: the members' networks take them
+            self.topo["star_left"][...] = res["star_left"]
+            self.topo["star_right"][...] = res["star_right"]
+            for i, m in zip(slots, mems):
+                if res["flags"][i, 6]:
+                    m.net.adopt_star_weights(res["star_left"][i], res["star_right"][i])
+                    m.arrays, m.topo_id = None, ("own", m.spec["run"])
         times, flags = res["times"][slots], res["flags"][slots]
         # A member stopped on a condition records its last step up to the stop only (host).
         t_to = np.where(flags[:, 1] > 0, times[:, 1], times[:, 0])
@@ -241,11 +337,15 @@ class SlotPool:
 
     def free(self, i: int) -> None:
         self.members[i] = None
-        self.t0[i] = self.opts.t_max
+        self.state.t[i] = self.state.t_end[i] = self.opts.t_max
 
     def _grow_wound(self, n_sides: int) -> None:
         """A wound gained sides by T1s beyond the capacity: widen every slot (one recompile)."""
-        self.caps = self.caps.grow_wound(n_sides)
+        self.grow_to(self.caps.grow_wound(n_sides))
+
+    def grow_to(self, caps: Capacity) -> None:
+        """Widen every slot to the capacity `caps` (another group's, after its wound grew)."""
+        self.caps = caps
         self.wound_grown = True
         self.topo = {k: None for k in TOPOLOGY_FIELDS}
         for j, m in enumerate(self.members):
@@ -292,7 +392,7 @@ def advance(mem: Member, i: int, res: dict, t_grid: np.ndarray, opts: RunOptions
         mem.st.fail(RESULTS.diverged)
     elif not (bool(res["ok"][i]) or bool(res["budget"][i])):  # a round may end on its budget
         mem.st.fail(jax.tree.map(lambda v: v[i], res["result"]))
-    if mem.st.outcome == "failed":
+    if mem.st.outcome == Outcome.failed:
         mem.done = True
         return
     _act(mem, mask, t_start, t_end, opts)
@@ -308,11 +408,17 @@ def advance_fixed(mem: Member, i: int, res: dict, pool: SlotPool, opts: RunOptio
     mem.done, mem.reload = False, False
     flags = res["flags"][i]
     mem.n_steps += int(flags[0])
+    mem.watch = max(mem.watch, float(res["watch"][i]))
+    if watch_exceeded(mem.watch, opts.l_min):  # too coarse: the run starts again, or is flagged
+        if mem.refinements < MAX_REFINEMENTS:
+            mem.restep = True
+            return True
+        mem.st.note(RESULTS.coarse_step, f"(dt = {mem.dt:g})")
     mem.fresh = False
     t_start, mem.t = mem.t, float(res["times"][i, 0])
     stopped = bool(flags[1])
     finite = bool(res["finite"][i])
-    at_end = mem.t >= opts.t_max * (1 - 1e-12)
+    at_end = mem.t >= float(pool.state.t_end[i]) * (1 - 1e-12)  # t_max, or the open gate
     if not (stopped or at_end or not finite or mem.n_steps > opts.max_steps):
         return False  # goes on: its state stays in the pool's buffers
     mem.x = _positions(res["y"][i], mem)
@@ -337,6 +443,7 @@ def advance_fixed(mem: Member, i: int, res: dict, pool: SlotPool, opts: RunOptio
             opts.watch_folds and bool(met[2]),
             opts.np_dtype,
             wound=bool(met[0]),
+            use_t1=bool(mem.spec["t1"]),
         )
         # The grid points of the last step up to the stop, on the step's interpolant.
         t_grid = pool.t_grid
@@ -384,11 +491,19 @@ def _act(mem: Member, mask, t_start: float, t_end: float, opts: RunOptions) -> N
         mem.reload = True
         if mem.st.outcome is None:
             mem.last_ratio = mem.net.wound_measures(mem.x)[opts.k_measure] / mem.m0
-    if opts.watch_folds and mem.st.outcome != "failed" and (mask.any() or mem.net.unwatched):
+    if opts.watch_folds and mem.st.outcome != Outcome.failed and (mask.any() or mem.net.unwatched):
         # After an event (a fold margin at zero, or new faces after a T1): a changed star
-        # point gives this member a topology of its own.
-        if check_folds(mem.st, mem.net, mem.x, t_end, opts.invalid_tissue):
+        # point gives this member a topology of its own. A run that goes on through a fold
+        # (`invalid_tissue="continue"`) keeps its first note: once noted (its status has a
+        # detail), the exact checks of its faces out of the watch can change nothing.
+        if mem.st.detail is not None and opts.invalid_tissue == "continue":
+            changed = mem.net.fold_check(mem.x, check_unwatched=False)[1]
+        else:
+            changed = check_folds(mem.st, mem.net, mem.x, t_end, opts.invalid_tissue)
+        if changed:
             mem.reload = True
+    if mem.st.outcome is None and t_end >= mem.st.open_from:  # a tension profile has settled
+        mem.st.arm_open(t_end, mem.net.wound_measures(mem.x)[opts.k_measure], True)
     # A round that ends on an event at its start time without a recognised condition would
     # repeat forever: count such rounds and give up after a few.
     mem.stalled = mem.stalled + 1 if (t_end <= t_start and not ops and not mask.any()) else 0
@@ -397,6 +512,6 @@ def _act(mem: Member, mask, t_start: float, t_end: float, opts: RunOptions) -> N
     elif mem.stalled >= 3:
         mem.st.fail(RESULTS.stalled, f"(at t = {t_end:.6g})")
         mem.done = True
-    elif mem.n_steps > opts.max_steps:  # per run (simulate's limit is per segment)
+    elif mem.n_steps > opts.max_steps:  # per run, as in simulate
         mem.st.fail(RESULTS.step_limit, f"(more than max_steps = {opts.max_steps} solver steps)")
         mem.done = True

@@ -1,126 +1,155 @@
-"""Closure times of the mean-field theory: the integrated ODE (Eq. 7/8) and Eq. 12/13."""
+"""Closure times and the wound perimeter of the mean field: the integrated ODE (Eq. 7/8) and
+Eq. 12/13, with a constant wound tension or a profile lambda_W(t) (see `_flow.py`)."""
 
 import functools
+from typing import Any
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float
 
+from .._domains import ArgumentError
 from . import _validate as v
+from ._flow import (
+    Flow,
+    check_tension,
+    dot,
+    initial_sensitivities,
+    p_of,
+    settle,
+    settled_time,
+    solve,
+    tissue_gone_perimeter,
+    to_closure,
+)
 from ._meanfield import free_energy_derivative_core
+from ._model import Model, takes_model
 from ._thresholds import lambda_bif_and_inflection_core, lambda_clo_core
-from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
 
 
-def _closure_margin(p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
-    """min of dF/dp_W over [0, p_W(0)]: the wound closes iff it is positive.
+def _inflection_perimeter(flow: Flow):
+    """p_m, the inflection of F (0 where there is none, p0 >= p0_bif).
 
-    dF/dp_W - lambda_W decreases up to the inflection p_m (when p0 < p0_bif) and increases after
-    it, so on [0, p_W(0)] its minimum is at min(p_m, p_W(0)), or at 0 when there is no p_m.
+    dF/dp_W - lambda_W decreases up to p_m and increases after it, so on [0, p] its minimum is
+    at min(p_m, p): the wound started at p closes under a constant tension iff dF/dp_W is
+    positive there.
     """
-    p_init = jnp.sqrt(n_wound / rho_w)
-    _, u_m = lambda_bif_and_inflection_core(p0, gamma, n_cells, n_wound, rho, rho_w)
-    p_low = jnp.where(jnp.isnan(u_m), 0.0, jnp.sqrt(jnp.where(jnp.isnan(u_m), 1.0, u_m) / rho_w))
-    p_min = jnp.minimum(p_low, p_init)
-    return free_energy_derivative_core(p_min, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
-
-
-def _fprime(p_w, theta):
-    return free_energy_derivative_core(p_w, *theta)
-
-
-def _vector_field(t, p_w, theta):
-    del t
-    return -_fprime(p_w, theta)
-
-
-def _sensitivity_field(t, y, theta):
-    # Forward sensitivities s = dp_W/dtheta along the flow: ds/dtau = -(F'' s + d(F')/dtheta).
-    del t
-    p_w, s = y
-    d_p, d_theta = jax.grad(_fprime, argnums=(0, 1))(p_w, theta)
-    return -_fprime(p_w, theta), -(d_p * s + d_theta)
-
-
-def _closed(t, y, args, **kwargs):
-    del t, args, kwargs
-    return jax.tree_util.tree_leaves(y)[0]
-
-
-def _setup(theta):
-    """(closes, theta_safe, p_init, t1) for theta = (p0, lambda_W, gamma, N_C, N_W, rho, rho_W)."""
-    margin = _closure_margin(*theta)
-    closes = margin > 0
-    # Integrate a closing stand-in where the wound never closes, so that neither the solve nor
-    # its gradient sees an unbounded interval; the result there is replaced by inf.
-    theta_safe = theta.at[1].set(jnp.where(closes, theta[1], theta[1] - margin + 1.0))
-    margin_safe = jnp.where(closes, margin, 1.0)
-    p_init = jnp.sqrt(theta[4] / theta[6])
-    # dp_W/dtau <= -margin on [0, p_W(0)], so the wound closes before p_W(0) / margin.
-    return closes, theta_safe, p_init, 2.0 * p_init / margin_safe
-
-
-def _solve_to_closure(field, y0, theta, t1, rtol, atol, max_steps):
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        diffrax.Tsit5(),
-        t0=0.0,
-        t1=t1,
-        dt0=None,
-        y0=y0,
-        args=theta,
-        saveat=diffrax.SaveAt(t1=True),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
-        event=diffrax.Event(_closed, root_finder=optx.Newton(rtol=rtol, atol=atol)),
-        max_steps=max_steps,
-        throw=False,
+    model = flow.model
+    _, u_m = lambda_bif_and_inflection_core(flow.p0, *model.astuple())
+    return jnp.where(
+        jnp.isnan(u_m), 0.0, jnp.sqrt(jnp.where(jnp.isnan(u_m), 1.0, u_m) / model.rho_w)
     )
-    ok = sol.result == diffrax.RESULTS.event_occurred
-    ys = jax.tree_util.tree_map(lambda y: y[-1], sol.ys)
-    return sol.ts[-1], ys, ok
 
 
-# The derivative comes from forward sensitivities integrated alongside p_W (one solve of 1 + 7
-# equations), not from reverse-mode differentiation through the solver: cheaper to compile
-# and to run, and exact to the solver tolerance. At the event p_W(tau*) = 0, so
-# dtau*/dtheta = s(tau*) / F'(0) = s(tau*) / lambda_W.
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _closure_time(rtol, atol, max_steps, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
-    theta = jnp.stack([p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w])
-    closes, theta_safe, p_init, t1 = _setup(theta)
-    tau, _, ok = _solve_to_closure(_vector_field, p_init, theta_safe, t1, rtol, atol, max_steps)
-    return jnp.where(closes, jnp.where(ok, tau, jnp.nan), jnp.inf)
+def _margin(flow: Flow, p_m, p_start, lam):
+    p_min = jnp.minimum(p_m, p_start)
+    return free_energy_derivative_core(p_min, flow.p0, lam, *flow.model.astuple())
+
+
+def _where(cond, a, b):
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(cond, x, y), a, b)
+
+
+def _closure(flow: Flow, tau_s, y0, rtol, atol, max_steps):
+    """The closure time (units of tau_p) from the state y0 = p_W(0) or (p_W(0), s(0)).
+
+    A profile is integrated to its settled time tau_s first (closing, or tearing the tissue,
+    on the way); from there, as from the start under a constant tension, the wound closes iff
+    dF/dp_W > 0 on [0, p_W] at the settled tension, and is then integrated to p_W = 0.
+
+    **Returns:** `(tau, y at closure, closes)`; `tau` is inf where it never closes and NaN
+    where a solve did not finish.
+    """
+    if callable(flow.tension):
+        tau1, y1, closed1, gone1, ok1 = settle(flow, tau_s, y0, rtol, atol, max_steps)
+        lam_s, factor = flow.lam(tau_s), 4.0
+    else:
+        no, yes = jnp.asarray(False), jnp.asarray(True)
+        tau1, y1, closed1, gone1, ok1 = 0.0, y0, no, no, yes
+        lam_s, factor = flow.tension, 2.0
+    p_m = _inflection_perimeter(flow)
+    closes = ~closed1 & ~gone1 & (_margin(flow, p_m, p_of(y1), lam_s) > 0)
+    # Integrate a closing stand-in where the wound never closes (from the start, with a
+    # raised tension), so that neither the solve nor its derivative sees an unbounded
+    # interval; the result there is replaced by inf.
+    y_start = _where(closes, y1, y0)
+    p_start = p_of(y_start)
+    margin = _margin(flow, p_m, p_start, lam_s)
+    margin_safe = jnp.where(closes, margin, 1.0)
+    # dp_W/dtau <= -margin on [0, p_W], so the wound closes before p_W / margin; a profile's
+    # residual drift after tau_s gets twice that time again.
+    t1 = tau1 + factor * p_start / margin_safe
+    shift = jnp.where(closes, 0.0, 1.0 - margin)
+    tau2, y2, ok2 = to_closure(flow, shift, tau1, y_start, t1, rtol, atol, max_steps)
+    tau = jnp.where(closed1, tau1, jnp.where(closes, tau2, jnp.inf))
+    ok = ok1 & (closed1 | ~closes | ok2)
+    return jnp.where(ok, tau, jnp.nan), _where(closed1, y1, y2), closed1 | closes
+
+
+# The derivative comes from forward sensitivities integrated alongside p_W (one solve of
+# 1 + len(theta) equations), not from reverse-mode differentiation through the solver: cheaper
+# to compile and to run, and exact to the solver tolerance. At the event p_W(tau*) = 0, so
+# dtau*/dtheta = s(tau*) / F'(0, tau*) = s(tau*) / lambda_W(phi_W tau*).
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2, 3))
+def _closure_time(rtol, atol, max_steps, static, dyn, tau_s):
+    flow = eqx.combine(dyn, static)
+    return _closure(flow, tau_s, flow.p_init(), rtol, atol, max_steps)[0]
 
 
 @_closure_time.defjvp
-def _closure_time_jvp(rtol, atol, max_steps, primals, tangents):
-    theta = jnp.stack(primals)
-    closes, theta_safe, p_init, t1 = _setup(theta)
-    s0 = jax.grad(lambda th: jnp.sqrt(th[4] / th[6]))(theta_safe)
-    tau, (_, s), ok = _solve_to_closure(
-        _sensitivity_field, (p_init, s0), theta_safe, t1, rtol, atol, max_steps
-    )
-    grad = jnp.where(closes & ok, s / theta_safe[1], 0.0)
-    tau = jnp.where(closes, jnp.where(ok, tau, jnp.nan), jnp.inf)
-    return tau, jnp.dot(grad, jnp.stack(tangents))
+def _closure_time_jvp(rtol, atol, max_steps, static, primals, tangents):
+    dyn, tau_s = primals
+    flow = eqx.combine(dyn, static)
+    tau, (_, s), closes = _closure(flow, tau_s, initial_sensitivities(flow), rtol, atol, max_steps)
+    finite = closes & jnp.isfinite(tau)
+    lam = flow.lam(jnp.where(finite, tau, 0.0))
+    return tau, jnp.where(finite, dot(s, tangents[0]) / jnp.where(finite, lam, 1.0), 0.0)
 
 
 @functools.cache
-def _closure_time_v(rtol: float, atol: float, max_steps: int):
-    return jax.jit(jnp.vectorize(functools.partial(_closure_time, rtol, atol, max_steps)))
+def _closure_time_v(rtol: float, atol: float, max_steps: int, profile: bool):
+    def one(p0, lambda_w, phi_w, tau_s, *model):
+        flow = Flow(p0, lambda_w, phi_w, Model(*model))
+        dyn, static = eqx.partition(flow, eqx.is_inexact_array)
+        return _closure_time(rtol, atol, max_steps, static, dyn, tau_s)
+
+    return eqx.filter_jit(jnp.vectorize(one, excluded={1} if profile else set()))
 
 
+def check_solver(rtol: float, atol: float, max_steps: int) -> tuple[float, float, int]:
+    """The solver options, checked. **Raises:** `vmjax.ArgumentError` naming the option."""
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0):
+            raise ArgumentError(name, value, "must be a positive number")
+    if isinstance(max_steps, bool) or not (isinstance(max_steps, int) and max_steps > 0):
+        raise ArgumentError("max_steps", max_steps, "must be a positive int")
+    return float(rtol), float(atol), max_steps
+
+
+def check_phi_w(phi_w: Any) -> jax.Array:
+    return v.check_positive("phi_w", phi_w, "(the wound's shape factor)")
+
+
+def profile_settled(lambda_w: Any, phi_w: Any, t_settled: Any) -> tuple[Any, jax.Array, Any]:
+    """`(lambda_w, phi_w, tau_s)` checked: the tension, the shape factor and the settled time
+    in units of tau_p (0 for a constant tension)."""
+    lambda_w = check_tension(lambda_w)
+    phi_w = check_phi_w(phi_w)
+    tau_s = settled_time(lambda_w, t_settled) / phi_w if callable(lambda_w) else jnp.zeros(())
+    return lambda_w, phi_w, tau_s
+
+
+@takes_model()
 def closure_time(
     p0: ArrayLike,
-    lambda_w: ArrayLike,
+    lambda_w: Any,
     *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
+    model: Model,
+    phi_w: ArrayLike = 1.0,
+    t_settled: ArrayLike | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-10,
     max_steps: int = 4096,
@@ -128,21 +157,35 @@ def closure_time(
 ) -> Float[Array, "..."]:
     r"""The mean-field closure time $\tau_\mathrm{closure}$, by integrating Eq. 7/8.
 
-    Solves $dp_W/d\tau = -dF/dp_W$ (Eq. 8) from $p_W(0) = \sqrt{N_W/\rho_W}$ with diffrax
-    (Tsit5, adaptive steps) until the event $p_W = 0$, located by a Newton root find on the
-    dense output. $\tau = t/\tau_p$; see [`vmjax.theory.dimensional_time`][] for Eq. 13.
+    Solves $dp_W/d\tau = -dF/dp_W(p_W, \lambda_W(\phi_W\tau))$ (Eq. 8) from
+    $p_W(0) = \sqrt{N_W/\rho_W}$ with diffrax (Tsit5, adaptive steps) until the event $p_W = 0$,
+    located by a Newton root find on the dense output. $\tau = t/\tau_p$; see
+    [`vmjax.theory.dimensional_time`][] for Eq. 13.
 
-    The wound closes iff $dF/dp_W > 0$ on all of $[0, p_W(0)]$: regimes IIIa and IIIb with
-    $\lambda_W > 0$. Elsewhere (I, II, and $\lambda_W \leq 0$) the result is `inf`, decided
-    from the stationary points, not by integrating forever. Near the thresholds the time
-    diverges, logarithmically at $\lambda_\mathrm{clo}$ and as
+    With a constant $\lambda_W$ the wound closes iff $dF/dp_W > 0$ on all of $[0, p_W(0)]$:
+    regimes IIIa and IIIb with $\lambda_W > 0$. Elsewhere (I, II, and $\lambda_W \leq 0$) the
+    result is `inf`, decided from the stationary points, not by integrating forever. Near the
+    thresholds the time diverges, logarithmically at $\lambda_\mathrm{clo}$ and as
     $(\lambda_W - \lambda_\mathrm{bif})^{-1/2}$ at $\lambda_\mathrm{bif}$.
+
+    With a profile $\lambda_W(t)$ the ODE is integrated to the profile's settled time
+    $t_s$ (`docs/theory.md`, "A tension that builds up"): a wound that closes before $t_s$
+    closes then, whatever it did on the way (a recoil included); from $t_s$ on the rule of
+    the constant tension decides, at $\lambda_W(t_s)$ and from $p_W(t_s)$, and a closing wound
+    is integrated on (under the profile itself) to $p_W = 0$. A tissue torn before $t_s$
+    (the wound grown to 95% of it) never closes.
 
     **Arguments:**
 
     - `p0`: the target shape index $p_0 > 0$.
-    - `lambda_w`: the wound tension $\lambda_W$.
-    - `gamma`, `n_cells`, `n_wound`, `rho`, `rho_w`: as for [`vmjax.theory.free_energy`][].
+    - `lambda_w`: the wound tension $\lambda_W$: a number (or an array), or a profile, a
+        callable `lambda_w(t)` of the time in units of $\tau_\mu$ returning a float scalar (an
+        equinox Module such as `vmjax.Ramp`, whose float leaves are then differentiable).
+    MODEL_ARGS
+    - `phi_w`: the shape factor $\phi_W > 0$ of $\tau_p = \phi_W\tau_\mu$ (default 1). It
+        enters only with a profile, whose time is $t = \phi_W\tau$.
+    - `t_settled`: with a profile, the time ($\tau_\mu$) from which its tension counts as
+        final; default the profile's `t_settled` attribute.
     - `rtol`, `atol`: tolerances of the step-size controller and of the event's root find.
     - `max_steps`: the most solver steps per solve.
     - `throw`: if `True`, raise when a solve fails (too many steps); if `False`, return NaN
@@ -150,29 +193,27 @@ def closure_time(
 
     **Returns:**
 
-    $\tau_\mathrm{closure}$ in units of $\tau_p$, broadcast over the arguments; `inf` where the
-    wound never closes. Differentiable (first derivatives, forward or reverse mode) in the
-    float arguments where finite: the derivative integrates the forward sensitivities
-    $\partial p_W/\partial\theta$ alongside $p_W$, and
-    $\partial\tau/\partial\theta = (\partial p_W/\partial\theta)(\tau)/\lambda_W$ at the
-    event; it is 0 where the result is `inf`.
+    $\tau_\mathrm{closure}$ in units of $\tau_p$, broadcast over the arguments (a profile is
+    not broadcast: `jax.vmap` over its leaves); `inf` where the wound never closes.
+    Differentiable (first derivatives, forward or reverse mode) in the float arguments and
+    the profile's float leaves where finite: the derivative integrates the forward
+    sensitivities $\partial p_W/\partial\theta$ alongside $p_W$, and
+    $\partial\tau/\partial\theta = (\partial p_W/\partial\theta)(\tau)/\lambda_W(\phi_W\tau)$
+    at the event; it is 0 where the result is `inf`.
 
     **Raises:**
 
-    - `ValueError`: as for [`vmjax.theory.free_energy`][], and for non-positive `rtol`, `atol`
-        or `max_steps`.
+    MODEL_RAISES
+    - `vmjax.ArgumentError` also for a non-finite `lambda_w` or `phi_w <= 0`, a profile that does
+        not return a float scalar or has no settled time, and non-positive `rtol`, `atol` or
+        `max_steps`.
     - `RuntimeError` (an `equinox` runtime error): with `throw=True`, if a solve failed.
     """
-    if not (rtol > 0 and atol > 0):
-        raise ValueError(f"`rtol` and `atol` must be positive, got {rtol!r} and {atol!r}")
-    if not (isinstance(max_steps, int) and max_steps > 0):
-        raise ValueError(f"`max_steps` must be a positive int, got {max_steps!r}")
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
+    rtol, atol, max_steps = check_solver(rtol, atol, max_steps)
     p0 = v.check_p0(p0)
-    lambda_w = v.check_lambda_w(lambda_w)
-    tau = _closure_time_v(float(rtol), float(atol), max_steps)(
-        p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w
-    )
+    lambda_w, phi_w, tau_s = profile_settled(lambda_w, phi_w, t_settled)
+    run = _closure_time_v(rtol, atol, max_steps, callable(lambda_w))
+    tau = run(p0, lambda_w, phi_w, tau_s, *model.astuple())
     if throw:
         tau = v.raise_if(
             tau,
@@ -201,15 +242,9 @@ def _closure_time_closed_form(p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
 _closure_time_closed_form_v = jax.jit(jnp.vectorize(_closure_time_closed_form))
 
 
+@takes_model()
 def closure_time_closed_form(
-    p0: ArrayLike,
-    lambda_w: ArrayLike,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
+    p0: ArrayLike, lambda_w: ArrayLike, *, model: Model
 ) -> Float[Array, "..."]:
     r"""The closed-form closure time, Eq. 12 generalised to $\rho_W \neq \rho$.
 
@@ -235,7 +270,12 @@ def closure_time_closed_form(
 
     **Arguments:**
 
-    As for [`vmjax.theory.closure_time`][] without the solver options ($N_C$ does not enter).
+    - `p0`: the target shape index $p_0 > 0$.
+    - `lambda_w`: a constant wound tension $\lambda_W$ (a profile takes
+        [`vmjax.theory.closure_time`][]).
+    MODEL_ARGS
+
+    $N_C$ does not enter.
 
     **Returns:**
 
@@ -244,12 +284,11 @@ def closure_time_closed_form(
 
     **Raises:**
 
-    - `ValueError`: as for [`vmjax.theory.free_energy`][].
+    MODEL_RAISES
     """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
     p0 = v.check_p0(p0)
-    lambda_w = v.check_lambda_w(lambda_w)
-    return _closure_time_closed_form_v(p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
+    lambda_w = v.check_finite("lambda_w", lambda_w)
+    return _closure_time_closed_form_v(p0, lambda_w, *model.astuple())
 
 
 def dimensional_time(tau: ArrayLike, *, phi_w: ArrayLike = 1.0) -> Float[Array, "..."]:
@@ -270,32 +309,78 @@ def dimensional_time(tau: ArrayLike, *, phi_w: ArrayLike = 1.0) -> Float[Array, 
 
     **Raises:**
 
-    - `ValueError`: if `tau` is negative or NaN, or `phi_w` is not finite and positive.
+    - `vmjax.ArgumentError`: if `tau` is negative or NaN, or `phi_w` is not finite and positive.
     """
     tau = v.as_float("tau", tau)
-    (tau,) = v.require((tau,), ("tau",), lambda t: t >= 0, "`tau` must be >= 0 (inf allowed)")
-    phi_w = v.check_finite("phi_w", v.as_float("phi_w", phi_w))
-    (phi_w,) = v.require((phi_w,), ("phi_w",), lambda f: f > 0, "`phi_w` must be positive")
-    return tau * phi_w
+    (tau,) = v.require((tau,), ("tau",), lambda t: t >= 0, "must be >= 0 (inf allowed)")
+    return tau * check_phi_w(phi_w)
 
 
 def _stop(t, y, args, **kwargs):
     """Closed (p_W = 0), or opened so far that the tissue around it is nearly gone."""
     del t, kwargs
-    theta = args
-    return jnp.minimum(y, 0.95 * theta[3] / theta[6] - y * y)
+    p_w, model = p_of(y), args[0].model
+    return jnp.minimum(p_w, 0.95 * model.n_cells / model.rho_w - p_w * p_w)
 
 
+def _curve_solve(flow: Flow, t, y0, rtol, atol, max_steps):
+    """The saves at t (tau_mu) and the state where the solve stopped."""
+    tau = t / flow.phi_w
+    sol = solve(
+        y0,
+        (flow, 0.0),
+        0.0,
+        jnp.max(tau),
+        diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=tau), diffrax.SubSaveAt(t1=True)]),
+        diffrax.Event(_stop, root_finder=optx.Bisection(rtol=rtol, atol=atol, flip=True)),
+        rtol,
+        atol,
+        max_steps,
+    )
+    return sol.ys[0], jax.tree_util.tree_map(lambda y: y[-1], sol.ys[1])
+
+
+def _held(ys, end):
+    # After the event diffrax fills the saves with inf: the state at the stop holds.
+    held = jnp.where(jnp.isfinite(ys), ys, jnp.where(end <= 1e-9, 0.0, end))
+    return jnp.maximum(held, 0.0)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2, 3))
+def _curve(rtol, atol, max_steps, static, t, dyn):
+    flow = eqx.combine(dyn, static)
+    return _held(*_curve_solve(flow, t, flow.p_init(), rtol, atol, max_steps))
+
+
+@_curve.defjvp
+def _curve_jvp(rtol, atol, max_steps, static, primals, tangents):
+    # p_W(t_k) moves with the parameters (s . dtheta) and with its own time tau_k = t_k/phi_W
+    # (dp_W/dtau . dtau_k); after closure it is held at 0, at a torn tissue at the perimeter
+    # where the stop fired, sqrt(0.95 N_C / rho_W).
+    t, dyn = primals
+    t_dot, dyn_dot = tangents
+    flow = eqx.combine(dyn, static)
+    (p_k, s_k), (p_end, _) = _curve_solve(
+        flow, t, initial_sensitivities(flow), rtol, atol, max_steps
+    )
+    held = _held(p_k, p_end)
+    before = jnp.isfinite(p_k)
+    tau = t / flow.phi_w
+    tau_dot = t_dot / flow.phi_w - t * dyn_dot.phi_w / flow.phi_w**2
+    slope = -jax.vmap(flow.fprime)(tau, jnp.where(before, p_k, flow.p_init()))
+    moving = jax.vmap(lambda s: dot(s, dyn_dot))(s_k) + slope * tau_dot
+    gone = jax.jvp(lambda d: tissue_gone_perimeter(eqx.combine(d, static)), (dyn,), (dyn_dot,))[1]
+    after = jnp.where(p_end <= 1e-9, 0.0, gone)
+    return held, jnp.where(held > 0, jnp.where(before, moving, after), 0.0)
+
+
+@takes_model()
 def wound_perimeter_curve(
     t: ArrayLike,
     p0: ArrayLike,
-    lambda_w: ArrayLike,
+    lambda_w: Any,
     *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
+    model: Model,
     phi_w: ArrayLike = 1.0,
     rtol: float = 1e-8,
     atol: float = 1e-10,
@@ -303,49 +388,38 @@ def wound_perimeter_curve(
 ) -> Float[Array, " n"]:
     r"""The mean-field wound perimeter $p_W(t)$: Eq. 7/8 integrated from $p_W(0)$.
 
-    $\phi_W \, dp_W/dt = -dF/dp_W$ (Eq. 6-8) from $p_W(0) = \sqrt{N_W/\rho_W}$, with $t$ in
-    units of $\tau_\mu$ ($\tau = t/\phi_W$, Eq. 13). After closure $p_W = 0$; a wound that
-    opens is followed until $\rho_W p_W^2$ reaches 95% of $N_C$ (the tissue around it nearly
-    gone) and held there. Differentiable in every float argument (forward mode through
-    diffrax's `ForwardMode`, so `jax.jacfwd` and optimistix's Levenberg-Marquardt work), which
+    $\phi_W \, dp_W/dt = -dF/dp_W(p_W, \lambda_W(t))$ (Eq. 6-8) from
+    $p_W(0) = \sqrt{N_W/\rho_W}$, with $t$ in units of $\tau_\mu$ ($\tau = t/\phi_W$, Eq. 13);
+    only the line-tension term $\lambda_W(t)$ of $dF/dp_W$ depends on time. After closure
+    $p_W = 0$; a wound that opens is followed until $\rho_W p_W^2$ reaches 95% of $N_C$ (the
+    tissue around it nearly gone) and held there. Differentiable in every float argument and
+    in the float leaves of a profile, forward and reverse mode (`jax.jvp`, `jax.jacfwd`,
+    `jax.grad`; first derivatives) through forward sensitivities integrated alongside
+    $p_W$ on the same steps, so a derivative's value is the plain call's to the last bit; this
     is what the mean-field fits of `vmjax.fit(model="meanfield")` use.
 
     **Arguments:**
 
     - `t`: `(n,)` non-decreasing times >= 0 (tau_mu).
-    - `p0`, `lambda_w`, `gamma`, `n_cells`, `n_wound`, `rho`, `rho_w`: scalars, as for
-        [`vmjax.theory.free_energy`][].
+    - `p0`: the target shape index $p_0 > 0$, a scalar.
+    - `lambda_w`: the wound tension: a scalar, or a profile, a callable `lambda_w(t)` of the
+        time in units of $\tau_\mu$ returning a float scalar (an equinox Module such as
+        `vmjax.Ramp`; see [`vmjax.theory.closure_time`][]).
+    MODEL_ARGS
     - `phi_w`: the wound's shape factor $\phi_W$ of $\tau_p = \phi_W \tau_\mu$ (> 0).
     - `rtol`, `atol`, `max_steps`: of the Tsit5 solve.
 
+    All but `t` are scalars.
+
     **Returns:** $p_W$ at `t`, in units of $\sqrt{A_0}$ (the wound area is $\rho_W p_W^2$).
+
+    **Raises:**
+
+    MODEL_RAISES
+    - `vmjax.ArgumentError` also for a non-finite `lambda_w`, a profile that does not return a
+        float scalar, `phi_w <= 0` or bad solver options.
     """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    p0 = v.check_p0(p0)
-    lambda_w = v.check_lambda_w(lambda_w)
-    (phi_w,) = v.require(
-        (v.as_float("phi_w", phi_w),), ("phi_w",), lambda f: f > 0, "`phi_w` must be positive"
-    )
-    t = v.as_float("t", t).reshape(-1)
-    theta = jnp.stack([p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w])
-    tau = t / phi_w
-    p_init = jnp.sqrt(n_wound / rho_w)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_vector_field),
-        diffrax.Tsit5(),
-        t0=0.0,
-        t1=jnp.max(tau),
-        dt0=None,
-        y0=p_init,
-        args=theta,
-        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=tau), diffrax.SubSaveAt(t1=True)]),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
-        event=diffrax.Event(_stop, root_finder=optx.Bisection(rtol=rtol, atol=atol, flip=True)),
-        max_steps=max_steps,
-        adjoint=diffrax.ForwardMode(),
-        throw=False,
-    )
-    # After the event diffrax fills the saves with inf: the state at the stop holds.
-    ys, end = sol.ys[0], sol.ys[1][-1]
-    held = jnp.where(jnp.isfinite(ys), ys, jnp.where(end <= 1e-9, 0.0, end))
-    return jnp.maximum(held, 0.0)
+    rtol, atol, max_steps = check_solver(rtol, atol, max_steps)
+    flow = Flow(v.check_p0(p0), check_tension(lambda_w), check_phi_w(phi_w), model)
+    dyn, static = eqx.partition(flow, eqx.is_inexact_array)
+    return _curve(rtol, atol, max_steps, static, v.as_float("t", t).reshape(-1), dyn)

@@ -14,9 +14,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._domains import ArgumentError
 from .._util import safe_norm
 from . import _validate as v
-from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
+from ._model import MODEL_DEFAULTS, Model, make_model, takes_model
 
 # ----------------------------------------------------------------------------------------------
 # Scalar cores. Arguments are (..., gamma, n_cells, n_wound, rho, rho_w), all float scalars.
@@ -64,10 +65,10 @@ _free_energy_derivative_v = jax.jit(jnp.vectorize(free_energy_derivative_core))
 _free_energy_second_derivative_v = jax.jit(jnp.vectorize(_free_energy_second_derivative))
 
 
-def _energy_call(core, p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w):
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
+def _energy_call(core, p_w, p0, lambda_w, model: Model):
+    gamma, n_cells, n_wound, rho, rho_w = model.astuple()
     p0 = v.check_p0(p0)
-    lambda_w = v.check_lambda_w(lambda_w)
+    lambda_w = v.check_finite("lambda_w", lambda_w)
     p_w, n_cells, rho_w = v.check_p_w(p_w, n_cells, rho_w)
     return core(p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
 
@@ -95,10 +96,10 @@ def regular_polygon_rho(n: ArrayLike) -> Float[Array, "..."]:
 
     **Raises:**
 
-    - `ValueError`: if `n` is below 3 or not finite.
+    - `vmjax.ArgumentError`: if `n` is below 3 or not finite.
     """
-    n = v.check_finite("n", v.as_float("n", n))
-    (n,) = v.require((n,), ("n",), lambda m: m >= 3, "`n` (number of sides) must be >= 3")
+    n = v.check_finite("n", n)
+    (n,) = v.require((n,), ("n",), lambda m: m >= 3, "must be >= 3 (the number of sides)")
     return 1.0 / (4.0 * n * jnp.tan(jnp.pi / n))
 
 
@@ -120,33 +121,36 @@ def p0_crit(rho: ArrayLike | None = None) -> Float[Array, "..."]:
 
     **Raises:**
 
-    - `ValueError`: if `rho` is not in $(0, 1/(4\pi)]$.
+    - `vmjax.ArgumentError`: if `rho` is not in $(0, 1/(4\pi)]$.
     """
-    _, _, _, rho, _ = v.model_params(GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT, rho, None)
-    return rho**-0.5
+    return make_model(dict(rho=rho)).rho ** -0.5
+
+
+def _cells_error(message: str) -> ArgumentError:
+    return ArgumentError("cells", ArgumentError.NO_VALUE, message)
 
 
 def _polygon_edges(cells: Sequence[Sequence[int]], n_vertices: int):
     if isinstance(cells, (str, bytes)):
-        raise ValueError("`cells` must be a list of vertex-index lists")
+        raise _cells_error("must be a list of vertex-index lists")
     try:
         arrays = [np.asarray(c) for c in cells]
-    except TypeError as e:
-        raise ValueError("`cells` must be a list of vertex-index lists") from e
+    except TypeError:
+        raise _cells_error("must be a list of vertex-index lists") from None
     if len(arrays) == 0:
-        raise ValueError("`cells` must contain at least one cell")
+        raise _cells_error("must contain at least one cell")
     cells = []
     for k, arr in enumerate(arrays):
         if arr.ndim != 1:
-            raise ValueError(f"cell {k} must be a flat list of vertex indices, got {arr!r}")
+            raise _cells_error(f"cell {k} must be a flat list of vertex indices, got {arr!r}")
         cells.append(arr.tolist())
     starts, ends, owner = [], [], []
     for k, cell in enumerate(cells):
         if len(cell) < 3:
-            raise ValueError(f"cell {k} has {len(cell)} vertices; a polygon needs at least 3")
+            raise _cells_error(f"cell {k} has {len(cell)} vertices; a polygon needs at least 3")
         for idx in cell:
             if not isinstance(idx, int) or idx < 0 or idx >= n_vertices:
-                raise ValueError(
+                raise _cells_error(
                     f"cell {k} refers to vertex {idx!r}, not an index in [0, {n_vertices})"
                 )
         starts.extend(cell)
@@ -172,17 +176,19 @@ def _areas_perimeters(x, starts, ends, owner, n_cells):
 def _check_vertices(vertices) -> jax.Array:
     x = v.as_float("vertices", vertices)
     if x.ndim != 2 or x.shape[-1] != 2:
-        raise ValueError(f"`vertices` must have shape (V, 2), got shape {tuple(x.shape)}")
-    (x,) = v.require((x,), ("vertices",), v.isfinite, "`vertices` must be finite")
+        raise ArgumentError(
+            "vertices", f"an array of shape {tuple(x.shape)}", "must have shape (V, 2)"
+        )
+    (x,) = v.require((x,), ("vertices",), v.isfinite, "must be finite")
     return x
 
 
 def _check_areas(area, x):
     # Thread the check through the vertices: the caller recomputes nothing, so return both.
-    (area, x) = v.require(
-        (area, x),
-        ("cell areas", "vertices"),
-        lambda a, _: a > 0,
+    (x, area) = v.require(
+        (x, area),
+        ("vertices", "cell areas"),
+        lambda _, a: a > 0,
         "every cell must have positive area: list its vertices counter-clockwise",
     )
     return area, x
@@ -212,14 +218,13 @@ def tissue_rho(vertices: Any, cells: Sequence[Sequence[int]] | None = None) -> F
 
     **Raises:**
 
-    - `ValueError`: if the shapes are wrong, an index is out of range, a cell has fewer than 3
-        vertices, a vertex is not finite, or a cell has non-positive (clockwise) area.
+    - `vmjax.ArgumentError`: if the shapes are wrong, an index is out of range, a cell has
+        fewer than 3 vertices, a vertex is not finite, or a cell has non-positive (clockwise)
+        area.
     """
     if cells is None:
         if not (hasattr(vertices, "vertices") and hasattr(vertices, "cells")):
-            raise ValueError(
-                "`cells` is required unless the first argument has `.vertices` and `.cells`"
-            )
+            raise _cells_error("is required unless the first argument has `.vertices` and `.cells`")
         vertices, cells = vertices.vertices, vertices.cells
     x = _check_vertices(vertices)
     starts, ends, owner, n = _polygon_edges(cells, x.shape[0])
@@ -245,12 +250,13 @@ def polygon_rho(polygon: Float[ArrayLike, "n 2"]) -> Float[Array, ""]:
 
     **Raises:**
 
-    - `ValueError`: if the shape is wrong, a vertex is not finite, or the area is not positive.
+    - `vmjax.ArgumentError`: if the shape is wrong, a vertex is not finite, or the area is not
+        positive.
     """
     x = _check_vertices(polygon)
     n = x.shape[0]
     if n < 3:
-        raise ValueError(f"`polygon` must have at least 3 vertices, got {n}")
+        raise ArgumentError("polygon", f"{n} vertices", "must have at least 3 vertices")
     starts = np.arange(n, dtype=np.int32)
     ends = np.roll(starts, -1)
     owner = np.zeros(n, dtype=np.int32)
@@ -259,14 +265,8 @@ def polygon_rho(polygon: Float[ArrayLike, "n 2"]) -> Float[Array, ""]:
     return area[0] / perimeter[0] ** 2
 
 
-def initial_wound_perimeter(
-    *,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho_w: ArrayLike | None = None,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    rho: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+@takes_model()
+def initial_wound_perimeter(*, model: Model) -> Float[Array, "..."]:
     r"""The initial wound perimeter $p_W(0) = \sqrt{N_W / \rho_W}$ (Sec. 2B).
 
     The wound left by removing $N_W$ unit-area cells has area $N_W$; with its isoperimetric
@@ -274,9 +274,9 @@ def initial_wound_perimeter(
 
     **Arguments:**
 
-    - `n_wound`: $N_W$, the number of removed cells (default 1).
-    - `rho_w`: $\rho_W$, the wound's $a_W/p_W^2$ (default `rho`).
-    - `gamma`, `n_cells`, `rho`: do not enter; accepted (and checked) for uniformity.
+    MODEL_ARGS
+
+    Only $N_W$ and $\rho_W$ enter; the others are accepted (and checked) for uniformity.
 
     **Returns:**
 
@@ -284,10 +284,9 @@ def initial_wound_perimeter(
 
     **Raises:**
 
-    - `ValueError`: as for [`vmjax.theory.free_energy`][].
+    MODEL_RAISES
     """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    return jnp.sqrt(n_wound / rho_w)
+    return jnp.sqrt(model.n_wound / model.rho_w)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -295,16 +294,9 @@ def initial_wound_perimeter(
 # ----------------------------------------------------------------------------------------------
 
 
+@takes_model()
 def free_energy(
-    p_w: ArrayLike,
-    p0: ArrayLike,
-    lambda_w: ArrayLike = 0.0,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
+    p_w: ArrayLike, p0: ArrayLike, lambda_w: ArrayLike = 0.0, *, model: Model
 ) -> Float[Array, "..."]:
     r"""The mean-field free energy $F(p_W)$ of the wound perimeter, Eq. 6.
 
@@ -324,11 +316,7 @@ def free_energy(
     - `p0`: the target shape index $p_0 > 0$.
     - `lambda_w`: the wound tension $\lambda_W$ (default 0). To use the purse-string part
         instead, pass `lambda_w_from_purse_string(lambda_ps, p0, gamma=gamma)`.
-    - `gamma`: $\gamma = \Gamma/(K A_0) > 0$ (default 1.429).
-    - `n_cells`: $N_C$, the cells of the intact tissue (default 225).
-    - `n_wound`: $N_W$, the removed cells, $0 < N_W < N_C$ (default 1).
-    - `rho`: the cell ratio $\rho = a/p^2$ (default the regular hexagon, $1/(8\sqrt 3)$).
-    - `rho_w`: the wound ratio $\rho_W = a_W/p_W^2$ (default `rho`).
+    MODEL_ARGS
 
     All array arguments broadcast together (scalars with anything; arrays of equal rank).
 
@@ -338,24 +326,16 @@ def free_energy(
 
     **Raises:**
 
-    - `ValueError`: eagerly, naming the argument, if any argument is NaN or infinite,
-        `gamma <= 0`, `p0 <= 0`, `n_wound <= 0`, `n_wound >= n_cells`, a ratio is outside
-        $(0, 1/(4\pi)]$, or $\rho_W p_W^2 \geq N_C$. Under `jit`/`vmap`/`grad` the same checks
-        raise at run time through `equinox.error_if`.
+    MODEL_RAISES
+    - `vmjax.ArgumentError` also for a non-finite `lambda_w` (a number: a profile takes
+        [`vmjax.theory.wound_perimeter_curve`][]), or $\rho_W p_W^2 \geq N_C$.
     """
-    return _energy_call(_free_energy_v, p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w)
+    return _energy_call(_free_energy_v, p_w, p0, lambda_w, model)
 
 
+@takes_model()
 def free_energy_derivative(
-    p_w: ArrayLike,
-    p0: ArrayLike,
-    lambda_w: ArrayLike = 0.0,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
+    p_w: ArrayLike, p0: ArrayLike, lambda_w: ArrayLike = 0.0, *, model: Model
 ) -> Float[Array, "..."]:
     r"""The derivative $dF/dp_W$ of the free energy, Eq. 8.
 
@@ -379,21 +359,12 @@ def free_energy_derivative(
 
     As for [`vmjax.theory.free_energy`][].
     """
-    return _energy_call(
-        _free_energy_derivative_v, p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w
-    )
+    return _energy_call(_free_energy_derivative_v, p_w, p0, lambda_w, model)
 
 
+@takes_model()
 def free_energy_second_derivative(
-    p_w: ArrayLike,
-    p0: ArrayLike,
-    lambda_w: ArrayLike = 0.0,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
+    p_w: ArrayLike, p0: ArrayLike, lambda_w: ArrayLike = 0.0, *, model: Model
 ) -> Float[Array, "..."]:
     r"""The curvature $d^2F/dp_W^2$ of the free energy (the derivative of Eq. 8).
 
@@ -418,9 +389,7 @@ def free_energy_second_derivative(
 
     As for [`vmjax.theory.free_energy`][].
     """
-    return _energy_call(
-        _free_energy_second_derivative_v, p_w, p0, lambda_w, gamma, n_cells, n_wound, rho, rho_w
-    )
+    return _energy_call(_free_energy_second_derivative_v, p_w, p0, lambda_w, model)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -428,8 +397,12 @@ def free_energy_second_derivative(
 # ----------------------------------------------------------------------------------------------
 
 
+def _gamma(gamma: ArrayLike) -> jax.Array:
+    return make_model(dict(gamma=gamma)).gamma
+
+
 def lambda_w_from_purse_string(
-    lambda_ps: ArrayLike, p0: ArrayLike, *, gamma: ArrayLike = GAMMA_DEFAULT
+    lambda_ps: ArrayLike, p0: ArrayLike, *, gamma: ArrayLike = MODEL_DEFAULTS["gamma"]
 ) -> Float[Array, "..."]:
     r"""The wound tension $\lambda_W = \lambda_{ps} + \gamma p_0$ from its purse-string part.
 
@@ -444,42 +417,25 @@ def lambda_w_from_purse_string(
     - `p0`: the target shape index $p_0 > 0$.
     - `gamma`: $\gamma > 0$ (default 1.429).
 
-    **Returns:**
-
-    $\lambda_W$, broadcast over the arguments.
+    **Returns:** $\lambda_W$, broadcast over the arguments.
 
     **Raises:**
 
-    - `ValueError`: if an argument is not finite, `gamma <= 0` or `p0 <= 0`.
+    - `vmjax.ArgumentError`: if an argument is not finite, `gamma <= 0` or `p0 <= 0`.
     """
-    lambda_ps = v.check_lambda_w(lambda_ps, "lambda_ps")
-    p0 = v.check_p0(p0)
-    gamma, *_ = v.model_params(gamma, N_CELLS_DEFAULT, N_WOUND_DEFAULT, None, None)
-    return lambda_ps + gamma * p0
+    return v.check_finite("lambda_ps", lambda_ps) + _gamma(gamma) * v.check_p0(p0)
 
 
 def purse_string_from_lambda_w(
-    lambda_w: ArrayLike, p0: ArrayLike, *, gamma: ArrayLike = GAMMA_DEFAULT
+    lambda_w: ArrayLike, p0: ArrayLike, *, gamma: ArrayLike = MODEL_DEFAULTS["gamma"]
 ) -> Float[Array, "..."]:
     r"""The purse-string part $\lambda_{ps} = \lambda_W - \gamma p_0$ of the wound tension.
 
-    The inverse of [`vmjax.theory.lambda_w_from_purse_string`][] (`docs/model.md` section 6).
+    The inverse of [`vmjax.theory.lambda_w_from_purse_string`][] (`docs/model.md` section 6),
+    with the same arguments but `lambda_w`, the wound tension $\lambda_W$, for `lambda_ps`.
 
-    **Arguments:**
+    **Returns:** $\lambda_{ps}$, broadcast over the arguments.
 
-    - `lambda_w`: the wound tension $\lambda_W$.
-    - `p0`: the target shape index $p_0 > 0$.
-    - `gamma`: $\gamma > 0$ (default 1.429).
-
-    **Returns:**
-
-    $\lambda_{ps}$, broadcast over the arguments.
-
-    **Raises:**
-
-    - `ValueError`: if an argument is not finite, `gamma <= 0` or `p0 <= 0`.
+    **Raises:** as [`vmjax.theory.lambda_w_from_purse_string`][].
     """
-    lambda_w = v.check_lambda_w(lambda_w)
-    p0 = v.check_p0(p0)
-    gamma, *_ = v.model_params(gamma, N_CELLS_DEFAULT, N_WOUND_DEFAULT, None, None)
-    return lambda_w - gamma * p0
+    return v.check_finite("lambda_w", lambda_w) - _gamma(gamma) * v.check_p0(p0)

@@ -14,7 +14,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from . import _validate as v
 from ._meanfield import dg_du
-from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT, N_WOUND_DEFAULT
+from ._model import Model, takes_model
 
 # ----------------------------------------------------------------------------------------------
 # Scalar cores.
@@ -116,14 +116,9 @@ def _lambda_bif_printed_eq11(p0, gamma, n_cells, n_wound, rho, rho_w):
     return jnp.where(has, lam, jnp.nan)
 
 
-def _model_vectorized(core):
-    """Broadcast a core of (gamma, n_cells, n_wound, rho) over arrays."""
-    return jax.jit(jnp.vectorize(core))
-
-
-_p0_bif_v = _model_vectorized(_p0_bif)
-_p0_bif_first_order_v = _model_vectorized(_p0_bif_first_order)
-_p0_star_v = _model_vectorized(_p0_star)
+_p0_bif_v = jax.jit(jnp.vectorize(_p0_bif))
+_p0_bif_first_order_v = jax.jit(jnp.vectorize(_p0_bif_first_order))
+_p0_star_v = jax.jit(jnp.vectorize(_p0_star))
 _lambda_clo_v = jax.jit(jnp.vectorize(lambda_clo_core))
 _lambda_bif_v = jax.jit(jnp.vectorize(_lambda_bif))
 _lambda_bif_leading_order_v = jax.jit(jnp.vectorize(_lambda_bif_leading_order))
@@ -131,40 +126,40 @@ lambda_bif_printed_eq11_v = jax.jit(jnp.vectorize(_lambda_bif_printed_eq11))
 inflection_area_v = jax.jit(jnp.vectorize(_inflection_area))
 
 
-_COMMON_ARGS = r"""
-    - `gamma`: $\gamma = \Gamma/(K A_0) > 0$ (default 1.429).
-    - `n_cells`: $N_C$, the cells of the intact tissue (default 225).
-    - `n_wound`: $N_W$, the removed cells, $0 < N_W < N_C$ (default 1).
-    - `rho`: the cell ratio $\rho = a/p^2$ (default the regular hexagon, $1/(8\sqrt 3)$).
-    - `rho_w`: the wound ratio $\rho_W$ (default `rho`)."""
-
-_COMMON_RAISES = r"""
-    - `ValueError`: eagerly, naming the argument, if an argument is NaN or infinite,
-        `gamma <= 0`, `p0 <= 0`, `n_wound <= 0`, `n_wound >= n_cells`, or a ratio lies outside
-        $(0, 1/(4\pi)]$. Under `jit`/`vmap`/`grad` the same checks raise at run time through
-        `equinox.error_if`."""
-
-
-def _doc(f):
-    f.__doc__ = f.__doc__.replace("COMMON_ARGS", _COMMON_ARGS.strip("\n").lstrip())
-    f.__doc__ = f.__doc__.replace("COMMON_RAISES", _COMMON_RAISES.strip("\n").lstrip())
-    return f
-
-
 # ----------------------------------------------------------------------------------------------
-# Public functions.
+# Public functions. The three p0 thresholds share everything but their formula and text.
 # ----------------------------------------------------------------------------------------------
 
 
-@_doc
-def p0_bif(
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+def _p0_threshold(core, name: str, summary: str, returns: str):
+    """A public p0 threshold of the model alone (rho_W does not enter)."""
+
+    def threshold(*, model: Model) -> Float[Array, "..."]:
+        gamma, n_cells, n_wound, rho, _ = model.astuple()
+        return core(gamma, n_cells, n_wound, rho)
+
+    threshold.__name__ = threshold.__qualname__ = name
+    threshold.__module__ = __name__
+    threshold.__doc__ = f"""{summary}
+
+    **Arguments:**
+
+    MODEL_ARGS
+
+    **Returns:**
+
+    {returns}, broadcast over the arguments.
+
+    **Raises:**
+
+    MODEL_RAISES
+    """
+    return takes_model()(threshold)
+
+
+p0_bif = _p0_threshold(
+    _p0_bif_v,
+    "p0_bif",
     r"""The exact $\lambda_W = 0$ bifurcation $p_{0,\mathrm{bif}}$ (Eq. 9 without approximation).
 
     At $\lambda_W = 0$, $p_W = 0$ is stationary and its curvature is $\rho_W G(0)$; it changes
@@ -174,65 +169,25 @@ def p0_bif(
       \frac{1 + 2\rho N_W / (\gamma (N_C - N_W))}{\sqrt{1 - N_W/N_C}}.$$
 
     Below it (and $\lambda_W$ small) $F$ has two minima; above it the wound closes for any
-    $\lambda_W > 0$. $\rho_W$ does not enter.
+    $\lambda_W > 0$. $\rho_W$ does not enter.""",
+    r"$p_{0,\mathrm{bif}}$",
+)
 
-    **Arguments:**
-
-    COMMON_ARGS
-
-    **Returns:**
-
-    $p_{0,\mathrm{bif}}$, broadcast over the arguments.
-
-    **Raises:**
-
-    COMMON_RAISES
-    """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    return _p0_bif_v(gamma, n_cells, n_wound, rho)
-
-
-@_doc
-def p0_bif_first_order(
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+p0_bif_first_order = _p0_threshold(
+    _p0_bif_first_order_v,
+    "p0_bif_first_order",
     r"""The $\lambda_W = 0$ bifurcation to first order in $\epsilon = 1/N_C$, Eq. 9.
 
     $$p_{0,\mathrm{bif}} \approx \rho^{-1/2}
       \left[1 + \left(\tfrac12 + \tfrac{2\rho}{\gamma}\right) N_W \epsilon\right],$$
 
-    the expansion of [`vmjax.theory.p0_bif`][]; the error is $O(\epsilon^2)$.
+    the expansion of [`vmjax.theory.p0_bif`][]; the error is $O(\epsilon^2)$.""",
+    r"The first-order $p_{0,\mathrm{bif}}$",
+)
 
-    **Arguments:**
-
-    COMMON_ARGS
-
-    **Returns:**
-
-    The first-order $p_{0,\mathrm{bif}}$, broadcast over the arguments.
-
-    **Raises:**
-
-    COMMON_RAISES
-    """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    return _p0_bif_first_order_v(gamma, n_cells, n_wound, rho)
-
-
-@_doc
-def p0_star(
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+p0_star = _p0_threshold(
+    _p0_star_v,
+    "p0_star",
     r"""The point $p_0^*$ where $\lambda_\mathrm{bif}$ meets $\lambda_\mathrm{clo}$ (Sec. 2B).
 
     There the inflection point of $F$ is at $p_W(0)$: $d^2F/dp_W^2 = 0$ at
@@ -243,34 +198,13 @@ def p0_star(
     Since $\lambda_\mathrm{bif} = \max_{p_W > 0} (-(dF/dp_W - \lambda_W)) \geq \lambda_\mathrm{clo}$
     with equality only there, the two curves are tangent at $p_0^*$. Between them lies regime
     IIIb for $p_0 < p_0^*$ and regime II for $p_0^* < p_0 < p_{0,\mathrm{bif}}$. $\rho_W$ does not
-    enter.
-
-    **Arguments:**
-
-    COMMON_ARGS
-
-    **Returns:**
-
-    $p_0^*$, broadcast over the arguments.
-
-    **Raises:**
-
-    COMMON_RAISES
-    """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    return _p0_star_v(gamma, n_cells, n_wound, rho)
+    enter.""",
+    r"$p_0^*$",
+)
 
 
-@_doc
-def lambda_clo(
-    p0: ArrayLike,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+@takes_model()
+def lambda_clo(p0: ArrayLike, *, model: Model) -> Float[Array, "..."]:
     r"""The closure threshold $\lambda_\mathrm{clo}(p_0)$, Eq. 10 (exact within mean field).
 
     The wound tension at which $dF/dp_W = 0$ at $p_W(0) = \sqrt{N_W/\rho_W}$:
@@ -285,7 +219,7 @@ def lambda_clo(
     **Arguments:**
 
     - `p0`: the target shape index $p_0 > 0$.
-    COMMON_ARGS
+    MODEL_ARGS
 
     **Returns:**
 
@@ -293,26 +227,17 @@ def lambda_clo(
 
     **Raises:**
 
-    COMMON_RAISES
+    MODEL_RAISES
     """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    p0 = v.check_p0(p0)
-    args = (p0, gamma, n_wound, rho, rho_w)
+    gamma, _, n_wound, rho, rho_w = model.astuple()
+    args = (v.check_p0(p0), gamma, n_wound, rho, rho_w)
     if not v.is_traced(args):  # concrete: numpy broadcasting, no compilation on a first call
         return jnp.asarray(lambda_clo_core(*(np.asarray(a) for a in args)))
     return _lambda_clo_v(*args)
 
 
-@_doc
-def lambda_bif(
-    p0: ArrayLike,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+@takes_model()
+def lambda_bif(p0: ArrayLike, *, model: Model) -> Float[Array, "..."]:
     r"""The exact bifurcation threshold $\lambda_\mathrm{bif}(p_0)$ (what Eq. 11 approximates).
 
     The wound tension at which the positive minimum of $F$ and its maximum merge:
@@ -331,7 +256,7 @@ def lambda_bif(
     **Arguments:**
 
     - `p0`: the target shape index $p_0 > 0$.
-    COMMON_ARGS
+    MODEL_ARGS
 
     **Returns:**
 
@@ -340,23 +265,13 @@ def lambda_bif(
 
     **Raises:**
 
-    COMMON_RAISES
+    MODEL_RAISES
     """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    p0 = v.check_p0(p0)
-    return _lambda_bif_v(p0, gamma, n_cells, n_wound, rho, rho_w)
+    return _lambda_bif_v(v.check_p0(p0), *model.astuple())
 
 
-@_doc
-def lambda_bif_leading_order(
-    p0: ArrayLike,
-    *,
-    gamma: ArrayLike = GAMMA_DEFAULT,
-    n_cells: ArrayLike = N_CELLS_DEFAULT,
-    n_wound: ArrayLike = N_WOUND_DEFAULT,
-    rho: ArrayLike | None = None,
-    rho_w: ArrayLike | None = None,
-) -> Float[Array, "..."]:
+@takes_model()
+def lambda_bif_leading_order(p0: ArrayLike, *, model: Model) -> Float[Array, "..."]:
     r"""The leading-order bifurcation threshold, a corrected Eq. 11.
 
     For $p_{0,\mathrm{bif}} - p_0 = O(\epsilon)$ the inflection area is $O(1)$, and expanding
@@ -376,7 +291,7 @@ def lambda_bif_leading_order(
     **Arguments:**
 
     - `p0`: the target shape index $p_0 > 0$.
-    COMMON_ARGS
+    MODEL_ARGS
 
     **Returns:**
 
@@ -385,8 +300,6 @@ def lambda_bif_leading_order(
 
     **Raises:**
 
-    COMMON_RAISES
+    MODEL_RAISES
     """
-    gamma, n_cells, n_wound, rho, rho_w = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    p0 = v.check_p0(p0)
-    return _lambda_bif_leading_order_v(p0, gamma, n_cells, n_wound, rho, rho_w)
+    return _lambda_bif_leading_order_v(v.check_p0(p0), *model.astuple())

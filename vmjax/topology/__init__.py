@@ -8,7 +8,8 @@
   at once), `t1_eligible` (the one rule for which edges may change) and `t1_positions`;
   failures raise `TopologyError`;
 - the fold watch: `Network.fold_check` with `face_margins`, `polygon_problem` and
-  `kernel_weights` (star points of the faces that the jitted events watch).
+  `kernel_weights` (star points of the faces that the jitted events watch: the Chebyshev centre
+  of a face's kernel, `kernel_centre`, as `least_norm_weights` of its vertices; numpy or JAX).
 """
 
 from ._arrays import TOPOLOGY_FIELDS as TOPOLOGY_FIELDS
@@ -19,9 +20,12 @@ from ._arrays import edge_table as edge_table
 from ._arrays import pad_to as pad_to
 from ._arrays import tissue_topology as tissue_topology
 from ._arrays import wound_cycle as wound_cycle
+from ._folds import STAR_LENGTH_FLOOR as STAR_LENGTH_FLOOR
 from ._folds import STAR_TOL as STAR_TOL
 from ._folds import face_margins as face_margins
+from ._folds import kernel_centre as kernel_centre
 from ._folds import kernel_weights as kernel_weights
+from ._folds import least_norm_weights as least_norm_weights
 from ._folds import polygon_problem as polygon_problem
 from ._network import Network as Network
 from ._network import TopologyError as TopologyError

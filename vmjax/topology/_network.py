@@ -1,7 +1,10 @@
 """Host-side mutable network used between jitted segments: T1 exchanges and wound collapse.
 
 The simulator keeps the topology here, as plain Python lists of faces (cells, then the wound),
-and rebuilds the padded device arrays (`allocate`) after every change. Every operation either
+with the padded device arrays built once (`allocate`) and then updated in place: a T1 rewrites
+the handful of entries it changes (three edges' ends and faces, the eligibility, star weights and
+watch flags of the four faces around it, the wound's cycle), a new star point the entries of its
+face; the result equals a rebuild up to the order of the edges (tested). Every operation either
 succeeds and leaves a valid network or raises `TopologyError`; there are no status codes. Which
 edges may be remodelled is decided by one rule, `t1_eligible`, used both for the mask that the
 jitted events watch and by `Network.t1` itself.
@@ -13,10 +16,10 @@ import numpy as np
 
 from .._util import safe_sqrt
 from ..mesh import Tissue
-from ._arrays import Capacity, allocate, edge_table
+from ._arrays import Capacity, allocate, wound_cycle
 from ._folds import STAR_TOL, face_margins, kernel_weights, polygon_problem
 
-__all__ = ["Network", "TopologyError", "t1_eligible", "t1_positions", "remodel"]
+__all__ = ["Network", "TopologyError", "rim_vertices", "t1_eligible", "t1_positions", "remodel"]
 
 
 class TopologyError(RuntimeError):
@@ -41,11 +44,23 @@ def t1_eligible(arrays, sizes, vertex_faces, degree, fixed, n_cells: int) -> np.
     e = arrays["edges"][:ne].astype(np.int64)
     f1 = arrays["left"][:ne].astype(np.int64)
     f2 = arrays["right"][:ne].astype(np.int64)
+    on_rim = rim_vertices(e, f1, f2, n_cells, len(fixed))
+    third = vertex_faces[:, :3].sum(axis=1)
+    return _eligible(e[:, 0], e[:, 1], f1, f2, on_rim, sizes, third, degree, fixed, n_cells)
+
+
+def rim_vertices(e, f1, f2, n_cells: int, n_vertices: int) -> np.ndarray:
+    """Mask of the vertices on the outer boundary (an end of an edge of the dummy face)."""
     dummy = n_cells + 1
-    a, b = e[:, 0], e[:, 1]
-    on_rim = np.zeros(len(fixed), dtype=bool)
+    on_rim = np.zeros(n_vertices, dtype=bool)
     rim = (f1 == dummy) | (f2 == dummy)
-    on_rim[a[rim]] = on_rim[b[rim]] = True
+    on_rim[e[rim, 0]] = on_rim[e[rim, 1]] = True
+    return on_rim
+
+
+def _eligible(a, b, f1, f2, on_rim, sizes, face_sum, degree, fixed, n_cells: int) -> np.ndarray:
+    """`t1_eligible` of edges `(a, b)` between faces `f1`, `f2`, from the rim mask, the face
+    sizes, each vertex's sum of (up to three) faces and its degree."""
     inner = ~on_rim[a] & ~on_rim[b] & ~fixed[a] & ~fixed[b]
     sz = np.append(sizes, [0, 0])
     w = n_cells
@@ -53,8 +68,8 @@ def t1_eligible(arrays, sizes, vertex_faces, degree, fixed, n_cells: int) -> np.
     collapse = inner & ((f1 == w) | (f2 == w)) & (wound_sides == 3)
     three = (degree[a] == 3) & (degree[b] == 3)
     # The third face at each end: the sum of a vertex's three faces minus the shared two.
-    ga = vertex_faces[a, :3].sum(axis=1) - f1 - f2
-    gb = vertex_faces[b, :3].sum(axis=1) - f1 - f2
+    ga = face_sum[a] - f1 - f2
+    gb = face_sum[b] - f1 - f2
     t1 = inner & three & (sz[f1] > 3) & (sz[f2] > 3) & (ga != gb)
     return collapse | t1
 
@@ -72,33 +87,55 @@ class Network:
     def __init__(self, tissue: Tissue, capacity: Capacity | None = None):
         self.n_cells = tissue.n_cells
         self.faces: list[list[int]] = [list(c) for c in tissue.cells] + [list(tissue.wound)]
+        self._owned_faces: set | None = None  # after a `copy`: the face lists of our own
         self.fixed = np.array(tissue.fixed, dtype=bool)
         self.A0 = np.array(tissue.A0, dtype=np.float64)
         self.n_wound_cells = tissue.n_wound_cells
         self.metadata = tissue.metadata  # immutable; passed through to every rebuilt tissue
         self.capacity = Capacity() if capacity is None else capacity
-        self._cache: dict = {}
+        # The padded arrays (float64; `allocate` output), never changed once handed out: an
+        # update writes a copy (`_writable`). `_cast` holds them in other precisions.
+        self._arrays: dict | None = None
+        self._cast: dict = {}
+        # What the in-place updates need, built with the arrays: each edge's row, each
+        # vertex's faces (-1 padded) and the face sizes.
+        self._row: dict[tuple[int, int], int] = {}
+        self._vf = np.zeros((0, 3), dtype=np.int64)
+        self._sizes = np.zeros(0, dtype=np.int64)
+        self._on_rim = np.zeros(0, dtype=bool)
+        self._owned = False  # whether the arrays may be written (a fresh copy of our own)
         # The fold watch (`fold_check`): faces with a star point of their own, as
         # {face: (its vertices, weights)}, and faces no point makes star-shaped.
         self.star: dict[int, tuple[tuple, np.ndarray]] = {}
         self.unwatched: dict[int, tuple] = {}
+        #: Edge rows whose entries changed since `take_changes` (a consumer's in-place copy);
+        #: `None` after a rebuild (every row).
+        self.changed_rows: set | None = None
 
     def copy(self) -> Network:
         """An independent copy (faces and fixed mask are not shared)."""
         new = Network.__new__(Network)
         new.__dict__.update(self.__dict__)
-        new.faces = [list(f) for f in self.faces]
+        # The face lists are shared until one side changes one (`_own_face`).
+        new.faces = list(self.faces)
+        new._owned_faces, self._owned_faces = set(), set()
         new.fixed = self.fixed.copy()
-        new._cache = dict(self._cache)
+        new._cast = dict(self._cast)
+        new._row = dict(self._row)
+        new._vf = self._vf.copy()
+        new._sizes = self._sizes.copy()
+        new._owned = False  # the arrays are shared until either writes
+        self._owned = False
         new.star = dict(self.star)
         new.unwatched = dict(self.unwatched)
+        new.changed_rows = None if self.changed_rows is None else set(self.changed_rows)
         return new
 
     def set_capacity(self, capacity: Capacity) -> None:
         """Pad the arrays to `capacity` from now on (e.g. a sweep's common capacity)."""
         if capacity != self.capacity:
             self.capacity = capacity
-            self._cache.clear()
+            self._changed()
 
     @property
     def wound(self) -> list[int]:
@@ -110,10 +147,11 @@ class Network:
         if not w:
             return 0.0, 0.0
         p = x[w]
-        q = np.roll(p, -1, axis=0)
+        q = x[w[1:] + w[:1]]
         area = 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
-        perim = float(np.sum(np.linalg.norm(q - p, axis=1))) / np.sqrt(float(np.mean(self.A0)))
-        return area, perim
+        d = q - p
+        perim = float(np.sum(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])))
+        return area, perim / np.sqrt(float(np.mean(self.A0)))
 
     def used_vertices(self, n: int) -> np.ndarray:
         """Mask of the `n` vertices that belong to some face (the others are left-overs)."""
@@ -135,12 +173,24 @@ class Network:
 
     # -------------------------------------------------------------- topology arrays
     def arrays(self, dtype=np.float64) -> dict[str, np.ndarray]:
-        """Padded arrays for the jitted code, with the T1-eligibility mask (cached until the
-        next topology change; treat them as read-only)."""
+        """Padded arrays for the jitted code, with the T1-eligibility mask (updated in place by
+        the topology changes, as new arrays: treat them as read-only)."""
+        if self._arrays is None:
+            self._build()
+        out = self._arrays
+        self._owned = False  # handed out: the next update writes a copy
         key = np.dtype(dtype).str
-        out = self._cache.get(key)
-        if out is not None:
+        if key == np.dtype(np.float64).str:
             return out
+        cast = self._cast.get(key)
+        if cast is None:
+            cast = self._cast[key] = {
+                k: v.astype(dtype) if v.dtype.kind == "f" else v for k, v in out.items()
+            }
+        return cast
+
+    def _build(self) -> None:
+        """The arrays from the face lists (`allocate`), and what the in-place updates need."""
         if not self.capacity.fits_wound(len(self.wound)):
             self.capacity = self.capacity.grow_wound(len(self.wound))
         star = {f: w for f, (verts, w) in self.star.items() if tuple(self.faces[f]) == verts}
@@ -152,7 +202,7 @@ class Network:
             self.A0,
             self._eligible,
             self.capacity,
-            dtype,
+            np.float64,
             star=star,
             unwatched=unwatched,
         )
@@ -160,35 +210,116 @@ class Network:
             self.capacity = self.capacity._replace(
                 edges=out["edges"].shape[0], wound=out["wound"].shape[0]
             )
-        self._cache[key] = out
-        return out
+        ne = int(out["n_edges"])
+        e = out["edges"][:ne].astype(np.int64)
+        self._row = {(int(a), int(b)): i for i, (a, b) in enumerate(e)}
+        n_v = len(self.fixed)
+        self._sizes = np.array([len(f) for f in self.faces], dtype=np.int64)
+        deg = np.zeros(n_v, dtype=np.int64)
+        for f in self.faces:
+            deg[f] += 1
+        self._vf = np.full((n_v, max(3, int(deg.max(initial=0)))), -1, dtype=np.int64)
+        fill = np.zeros(n_v, dtype=np.int64)
+        for k, f in enumerate(self.faces):
+            self._vf[f, fill[f]] = k
+            fill[f] += 1
+        self._on_rim = rim_vertices(
+            e, out["left"][:ne].astype(np.int64), out["right"][:ne], self.n_cells, n_v
+        )
+        self._arrays, self._cast, self._owned = out, {}, True
+        self.changed_rows = None
 
     def _eligible(self, arrays, sizes, vf, deg) -> np.ndarray:
         return t1_eligible(arrays, sizes, vf, deg, self.fixed, self.n_cells)
 
     def _changed(self) -> None:
-        self._cache.clear()
+        """A change the in-place updates do not cover (the wound's collapse, a capacity): the
+        arrays are rebuilt at the next `arrays()`."""
+        self._arrays, self._cast = None, {}
+        self.changed_rows = None
 
-    def _vertex_faces(self) -> dict[int, list[int]]:
-        vf: dict[int, list[int]] = {}
-        for k, f in enumerate(self.faces):
-            for v in f:
-                vf.setdefault(v, []).append(k)
-        return vf
+    def _writable(self) -> dict:
+        """The arrays, as a copy of our own to update (earlier ones stay as they were)."""
+        if self._arrays is None:
+            self._build()
+        if not self._owned:
+            self._arrays = {k: v.copy() for k, v in self._arrays.items()}
+            self._owned = True
+        self._cast = {}
+        return self._arrays
+
+    def _own_face(self, k: int) -> list[int]:
+        """Face `k`'s list, ours to change (a copy's lists are shared until then)."""
+        if self._owned_faces is not None and k not in self._owned_faces:
+            self.faces[k] = list(self.faces[k])
+            self._owned_faces.add(k)
+        return self.faces[k]
+
+    def take_changes(self) -> set | None:
+        """The edge rows changed since the last call (`None`: all of them, after a rebuild),
+        for a consumer that keeps a copy of the arrays up to date in place."""
+        rows, self.changed_rows = self.changed_rows, set()
+        return rows
+
+    def _face_sides(self, f: int):
+        """The rows and sides (`True`: left) of face `f`'s edges, in the face's order."""
+        face = self.faces[f]
+        n = len(face)
+        rows, left = [], []
+        for i in range(n):
+            a, b = face[i], face[(i + 1) % n]
+            rows.append(self._row[(a, b) if a < b else (b, a)])
+            left.append(a < b)
+        return np.array(rows, dtype=np.int64), np.array(left, dtype=bool)
+
+    def _refresh_faces(self, faces) -> None:
+        """Rewrite the entries of `faces` (their edges' eligibility, star weights and watch
+        flags, and the wound's cycle) from the face lists, as `allocate` would."""
+        arr = self._writable()
+        rows_all = []
+        for f in sorted(set(faces)):
+            if not self.faces[f]:
+                continue
+            rows, left = self._face_sides(f)
+            rows_all.append(rows)
+            key = tuple(self.faces[f])
+            entry = self.star.get(f)
+            w = entry[1] if entry is not None and entry[0] == key else 1.0 / len(key)
+            watched = self.unwatched.get(f) != key
+            w = np.broadcast_to(np.asarray(w, dtype=np.float64), rows.shape)
+            arr["star_left"][rows[left]] = w[left]
+            arr["star_right"][rows[~left]] = w[~left]
+            arr["watch_left"][rows[left]] = watched
+            arr["watch_right"][rows[~left]] = watched
+            if f == self.n_cells:
+                arr["wound"][:] = wound_cycle(self.faces[f], len(arr["wound"]))
+        if not rows_all:
+            return
+        rows = np.unique(np.concatenate(rows_all))
+        e = arr["edges"][rows].astype(np.int64)
+        f1, f2 = arr["left"][rows].astype(np.int64), arr["right"][rows].astype(np.int64)
+        face_sum = self._vf[:, :3].sum(axis=1)  # as `allocate`'s vertex-face table
+        deg = (self._vf >= 0).sum(axis=1)
+        arr["t1_ok"][rows] = _eligible(
+            e[:, 0], e[:, 1], f1, f2, self._on_rim, self._sizes, face_sum, deg, self.fixed,
+            self.n_cells,
+        )  # fmt: skip
+        if self.changed_rows is not None:
+            self.changed_rows.update(int(r) for r in rows)
 
     def may_remodel(self, a: int, b: int) -> bool:
         """Whether edge `(a, b)` may undergo a T1 or collapse the wound (`t1_eligible`)."""
         arr = self.arrays()
-        e = arr["edges"][: int(arr["n_edges"])]
-        lo, hi = min(a, b), max(a, b)
-        hit = np.flatnonzero((e[:, 0] == lo) & (e[:, 1] == hi))
-        return bool(hit.size and arr["t1_ok"][hit[0]])
+        row = self._row.get((min(a, b), max(a, b)))
+        return bool(row is not None and arr["t1_ok"][row])
 
     # -------------------------------------------------------------- the fold watch
     def face_name(self, f: int) -> str:
         return f"cell {f}" if f < self.n_cells else "the wound"
 
-    def fold_check(self, x: np.ndarray) -> tuple[list[tuple[int, str]], bool]:
+    def fold_check(
+        self, x: np.ndarray, check_unwatched: bool = True
+    ) -> tuple[list[tuple[int, str]], bool]:
         """Make every face's star margin positive, or say which faces are invalid.
 
         A face whose margin (about its current star point) is at or below `STAR_TOL` is
@@ -197,19 +328,21 @@ class Network:
         longer star-shaped about any point, the onset of a fold) it is returned as
         `(face, problem)` and leaves the watch for good, to be checked exactly at every call
         instead (so that a run may go on with it, and its dynamics does not depend on when the
-        checks happen). Changes invalidate the cached arrays.
+        checks happen). Changes update the arrays in place. With `check_unwatched=False` the
+        faces out of the watch are not checked (a caller that could do nothing with their
+        problems).
 
         **Returns:** `(problems, changed)`: the invalid faces (`[]` when the tissue is valid)
-        and whether the star points changed (the padded arrays must then be rebuilt).
+        and whether the star points changed.
         """
         margins = face_margins(x, self.arrays(), self.n_cells + 2)
         suspects = {int(f) for f in np.flatnonzero(margins[: self.n_cells + 1] <= STAR_TOL)}
-        problems, changed = [], False
+        problems, changed = [], set()
         for f, verts in sorted(self.unwatched.items()):
             # Out of the watch for good (the dynamics must not depend on when this is called):
             # only checked, exactly.
             if tuple(self.faces[f]) == verts:
-                problem = polygon_problem(x[self.faces[f]])
+                problem = polygon_problem(x[self.faces[f]]) if check_unwatched else None
                 if problem is not None:
                     problems.append((f, problem))
                 suspects.discard(f)
@@ -227,15 +360,38 @@ class Network:
             key = tuple(face)
             if problem is not None:
                 problems.append((f, problem))
-                changed |= self.unwatched.get(f) != key
+                if self.unwatched.get(f) != key:
+                    changed.add(f)
                 self.unwatched[f] = key
                 self.star.pop(f, None)
             else:
-                changed = True
+                changed.add(f)
                 self.star[f] = (key, w)
-        if changed:
-            self._cache.clear()
-        return problems, changed
+        if changed and self._arrays is not None:
+            self._refresh_faces(changed)
+        return problems, bool(changed)
+
+    def adopt_star_weights(self, star_left: np.ndarray, star_right: np.ndarray) -> list[int]:
+        """Take star points chosen elsewhere (the device's answers to the fold watch,
+        `vmjax.sweeps`): `star_left`, `star_right` are the arrays' per-edge weights with some
+        faces' entries changed; those faces get them as their star points (`star`).
+
+        **Returns:** the faces whose star point changed.
+        """
+        arr = self.arrays()
+        ne = int(arr["n_edges"])
+        new_l = np.asarray(star_left[:ne], dtype=np.float64)
+        new_r = np.asarray(star_right[:ne], dtype=np.float64)
+        faces = set(arr["left"][:ne][new_l != arr["star_left"][:ne]].tolist())
+        faces |= set(arr["right"][:ne][new_r != arr["star_right"][:ne]].tolist())
+        faces = sorted(int(f) for f in faces if f <= self.n_cells)
+        for f in faces:
+            rows, left = self._face_sides(f)
+            w = np.where(left, new_l[rows], new_r[rows])
+            self.star[f] = (tuple(self.faces[f]), w)
+        if faces:
+            self._refresh_faces(faces)
+        return faces
 
     # -------------------------------------------------------------- operations
     def is_wound_collapse(self, a: int, b: int) -> bool:
@@ -248,30 +404,58 @@ class Network:
         With `f1` the face traversing `u -> v` and `f2` the one traversing `v -> u`, `f1` loses
         `v`, `f2` loses `u`, and the faces at the ends of the edge gain the new edge `u - v`,
         which is perpendicular to the old one, centred at its midpoint, of length `l_new`,
-        with `u` on the side of `f1`.
+        with `u` on the side of `f1`. The padded arrays are updated in place: the edge `u - v`
+        separates the two faces at its ends, the edge `v - w` after `v` in `f1` becomes
+        `u - w` and the edge `u - z` after `u` in `f2` becomes `v - z`; the four faces' edges
+        get their eligibility, star weights (the vertex average) and watch flags anew.
 
         **Returns:** `(u, v)`, the vertex order used (u moves to the `f1` side).
 
         **Raises:** `TopologyError` if `(a, b)` is not an edge or `t1_eligible` refuses it.
         """
-        table = edge_table(self.faces)
+        arr = self.arrays()
         key = (min(a, b), max(a, b))
-        if key not in table:
+        row = self._row.get(key)
+        if row is None:
             raise TopologyError(f"({a}, {b}) is not an edge of the network")
-        if self.is_wound_collapse(*key) or not self.may_remodel(*key):
+        if self.is_wound_collapse(*key) or not arr["t1_ok"][row]:
             raise TopologyError(f"a T1 is not allowed on edge {key}")
-        vf = self._vertex_faces()
         u, v = key  # the left face traverses u -> v
-        f1, f2 = table[key]
-        (gu,) = [f for f in vf[u] if f not in (f1, f2)]
-        (gv,) = [f for f in vf[v] if f not in (f1, f2)]
-        self.faces[f1].remove(v)
-        self.faces[f2].remove(u)
-        fu = self.faces[gu]
+        f1, f2 = int(arr["left"][row]), int(arr["right"][row])
+        (gu,) = [int(f) for f in self._vf[u] if f >= 0 and f not in (f1, f2)]
+        (gv,) = [int(f) for f in self._vf[v] if f >= 0 and f not in (f1, f2)]
+        face1, face2 = self._own_face(f1), self._own_face(f2)
+        w = face1[(face1.index(v) + 1) % len(face1)]  # after v in f1: v - w becomes u - w
+        z = face2[(face2.index(u) + 1) % len(face2)]  # after u in f2: u - z becomes v - z
+        uw, vz = (min(u, w), max(u, w)), (min(v, z), max(v, z))
+        if uw in self._row or vz in self._row:
+            raise TopologyError(f"a T1 on edge {key} would duplicate an edge")
+        face1.remove(v)
+        face2.remove(u)
+        fu = self._own_face(gu)
         fu.insert(fu.index(u), v)
-        fv = self.faces[gv]
+        fv = self._own_face(gv)
         fv.insert(fv.index(v), u)
-        self._changed()
+        arr = self._writable()
+        r_vw = self._row.pop((min(v, w), max(v, w)))
+        r_uz = self._row.pop((min(u, z), max(u, z)))
+        self._row[uw], self._row[vz] = r_vw, r_uz
+        # Left is the face that traverses an edge from its smaller end: f1 goes u -> w and gv
+        # w -> u; f2 goes v -> z and gu z -> v; gv goes u -> v and gu v -> u.
+        for r, ends, (fwd, back) in (
+            (r_vw, uw, (f1, gv) if u < w else (gv, f1)),
+            (r_uz, vz, (f2, gu) if v < z else (gu, f2)),
+            (row, key, (gv, gu)),
+        ):
+            arr["edges"][r] = ends
+            arr["left"][r], arr["right"][r] = fwd, back
+        self._vf[u][self._vf[u] == f2] = gv
+        self._vf[v][self._vf[v] == f1] = gu
+        self._sizes[[f1, f2]] -= 1
+        self._sizes[[gu, gv]] += 1
+        if self.changed_rows is not None:
+            self.changed_rows.update((r_vw, r_uz, row))
+        self._refresh_faces((f1, f2, gu, gv))
         xu, xv = x[u].copy(), x[v].copy()
         x[u], x[v] = t1_positions(xu, xv, l_new)
         return u, v

@@ -1,8 +1,10 @@
-"""Figures of the mean-field theory: the energy landscape (Fig. 2) and the regime diagram (Fig. 3).
+"""Figures of the mean-field theory: the energy landscape (Fig. 2) and the regime diagram
+(Fig. 3) of `vmjax.theory`, whose numbers they draw (`regime_diagram_data`).
 
 Host code: it calls the jitted theory functions on grids and draws with matplotlib's
 object-oriented API (no pyplot, so no global state and no display backend needed).
-matplotlib is imported lazily, so `import vmjax.theory` does not pay for it.
+matplotlib is imported lazily. The simulated diagram of a sweep (Fig. 4) is
+`plot_sweep_diagram` (`_regime_figure.py`).
 """
 
 from collections.abc import Sequence
@@ -11,24 +13,31 @@ from typing import TYPE_CHECKING, Any
 import jax.numpy as jnp
 import numpy as np
 
+from .._domains import ArgumentError
 from .._plotting import new_axes
-from . import _validate as v
-from ._meanfield import free_energy, initial_wound_perimeter, p0_crit
-from ._regimes import REGIME_NAMES, regime
-from ._thresholds import (
-    lambda_bif,
-    lambda_bif_leading_order,
-    lambda_bif_printed_eq11_v,
+from ..theory import (
+    REGIME_NAMES,
+    free_energy,
+    initial_wound_perimeter,
     lambda_clo,
-    p0_bif,
-    p0_bif_first_order,
-    p0_star,
+    regime,
+    regime_diagram_data,
 )
-from ._validate import GAMMA_DEFAULT, N_CELLS_DEFAULT
+from ..theory._diagram import check_range, check_resolution
+from ..theory._model import Model, takes_model
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+
+__all__ = [
+    "REGIME_COLORS",
+    "REGIME_CAPTIONS",
+    "plot_meanfield_energy",
+    "meanfield_energy_figure",
+    "plot_meanfield_regimes",
+    "meanfield_regimes_figure",
+]
 
 #: Shading of the regimes I, II, IIIa, IIIb: warm where the wound stays open, cool where it closes.
 REGIME_COLORS: tuple[str, ...] = ("#f4a582", "#fee08b", "#92c5de", "#d9eef7")
@@ -43,75 +52,43 @@ REGIME_CAPTIONS: tuple[str, ...] = (
 )
 
 
-def _check_range(name: str, lo: float, hi: float) -> tuple[float, float]:
-    lo, hi = float(lo), float(hi)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-        raise ValueError(f"`{name}` must be two finite numbers, increasing; got ({lo}, {hi})")
-    return lo, hi
-
-
-def _check_resolution(resolution: int) -> int:
-    if not (isinstance(resolution, int) and resolution >= 2):
-        raise ValueError(f"`resolution` must be an int >= 2, got {resolution!r}")
-    return resolution
-
-
-def regime_diagram_data(
-    p0_range: tuple[float, float] = (3.0, 4.0),
-    lambda_range: tuple[float, float] = (0.0, 2.0),
-    *,
-    resolution: int = 201,
-    gamma: float | int = GAMMA_DEFAULT,
-    n_cells: float | int = N_CELLS_DEFAULT,
-    n_wound: float | int = 1,
-    rho: float | None = None,
-    rho_w: float | None = None,
-) -> dict[str, Any]:
-    r"""The data of the regime diagram: the classified grid and the boundary curves (Fig. 3).
-
-    The grid is classified by [`vmjax.theory.regime`][] over a `jnp.meshgrid` (the
-    classifier is vectorised over the grid); the curves are
-    [`vmjax.theory.lambda_clo`][] (Eq. 10), [`vmjax.theory.lambda_bif`][] (exact) and
-    [`vmjax.theory.lambda_bif_leading_order`][] (corrected Eq. 11) on the same $p_0$ axis.
-
-    **Arguments:**
-
-    - `p0_range`: `(min, max)` of $p_0$.
-    - `lambda_range`: `(min, max)` of $\lambda_W$.
-    - `resolution`: grid points along each axis.
-    - `gamma`, `n_cells`, `n_wound`, `rho`, `rho_w`: as for [`vmjax.theory.regime`][].
-
-    **Returns:**
-
-    A dict of numpy arrays: `p0` (P,), `lambda_w` (L,), `regime` (L, P) codes, `lambda_clo`,
-    `lambda_bif`, `lambda_bif_leading_order`, `lambda_bif_printed_eq11` (P,) (NaN where no
-    bifurcation), and the scalars `p0_crit`, `p0_bif`, `p0_bif_first_order`, `p0_star`.
-
-    **Raises:**
-
-    - `ValueError`: for a bad range or resolution, or a bad model parameter.
-    """
-    p0_range = _check_range("p0_range", *p0_range)
-    lambda_range = _check_range("lambda_range", *lambda_range)
-    resolution = _check_resolution(resolution)
-    params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
-    p0 = jnp.linspace(*p0_range, resolution)
-    lam = jnp.linspace(*lambda_range, resolution)
-    p0_grid, lam_grid = jnp.meshgrid(p0, lam)
-    g, nc, nw, r, rw = v.model_params(gamma, n_cells, n_wound, rho, rho_w)
-    return dict(
-        p0=np.asarray(p0),
-        lambda_w=np.asarray(lam),
-        regime=np.asarray(regime(p0_grid, lam_grid, **params)),
-        lambda_clo=np.asarray(lambda_clo(p0, **params)),
-        lambda_bif=np.asarray(lambda_bif(p0, **params)),
-        lambda_bif_leading_order=np.asarray(lambda_bif_leading_order(p0, **params)),
-        lambda_bif_printed_eq11=np.asarray(lambda_bif_printed_eq11_v(p0, g, nc, nw, r, rw)),
-        p0_crit=float(p0_crit(rho)),
-        p0_bif=float(p0_bif(**params)),
-        p0_bif_first_order=float(p0_bif_first_order(**params)),
-        p0_star=float(p0_star(**params)),
+def _title(model: Model) -> str:
+    return (
+        rf"$N_W = {float(model.n_wound):g}$, $N_C = {float(model.n_cells):g}$, "
+        rf"$\gamma = {float(model.gamma):g}$"
     )
+
+
+#: The curves of the regime diagram: (key of `regime_diagram_data`, line style, legend label);
+#: the printed Eq. 11 last (it is optional).
+_CURVES = (
+    ("lambda_clo", dict(color="k", lw=1.5), r"$\lambda_\mathrm{clo}$ (Eq. 10): closure threshold"),
+    (
+        "lambda_bif",
+        dict(color="C0", lw=1.5),
+        r"$\lambda_\mathrm{bif}$ (exact): one minimum of F above it",
+    ),
+    (
+        "lambda_bif_leading_order",
+        dict(color="C3", lw=1.2, ls="--"),
+        r"$\lambda_\mathrm{bif}$ leading order",
+    ),
+    ("lambda_bif_printed_eq11", dict(color="0.4", lw=1.0, ls=":"), "Eq. 11 as printed (wrong)"),
+)
+
+#: The thresholds marked on the p0 axis: (key, marker style, legend label).
+_AXIS_MARKERS = (
+    (
+        "p0_bif",
+        dict(marker="o", color="C0", ms=5),
+        r"$p_{0,\mathrm{bif}}$: the double well ends at $\lambda_W = 0$",
+    ),
+    (
+        "p0_bif_first_order",
+        dict(marker="x", color="C3", ms=6),
+        r"$p_{0,\mathrm{bif}}$ to first order (Eq. 9)",
+    ),
+)
 
 
 def _draw_diagram(ax: "Axes", data: dict[str, Any], *, legend: bool, printed_eq11: bool) -> None:
@@ -121,58 +98,10 @@ def _draw_diagram(ax: "Axes", data: dict[str, Any], *, legend: bool, printed_eq1
     norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5, 3.5], cmap.N)
     p0, lam = data["p0"], data["lambda_w"]
     ax.pcolormesh(p0, lam, data["regime"], cmap=cmap, norm=norm, shading="nearest")
-    ax.plot(
-        p0,
-        data["lambda_clo"],
-        color="k",
-        lw=1.5,
-        label=r"$\lambda_\mathrm{clo}$ (Eq. 10): closure threshold",
-    )
-    ax.plot(
-        p0,
-        data["lambda_bif"],
-        color="C0",
-        lw=1.5,
-        label=r"$\lambda_\mathrm{bif}$ (exact): one minimum of F above it",
-    )
-    ax.plot(
-        p0,
-        data["lambda_bif_leading_order"],
-        color="C3",
-        lw=1.2,
-        ls="--",
-        label=r"$\lambda_\mathrm{bif}$ leading order",
-    )
-    if printed_eq11:
-        ax.plot(
-            p0,
-            data["lambda_bif_printed_eq11"],
-            color="0.4",
-            lw=1.0,
-            ls=":",
-            label="Eq. 11 as printed (wrong)",
-        )
-    lo = lam[0]
-    ax.plot(
-        [data["p0_bif"]],
-        [lo],
-        "o",
-        color="C0",
-        ms=5,
-        clip_on=False,
-        zorder=5,
-        label=r"$p_{0,\mathrm{bif}}$: the double well ends at $\lambda_W = 0$",
-    )
-    ax.plot(
-        [data["p0_bif_first_order"]],
-        [lo],
-        "x",
-        color="C3",
-        ms=6,
-        clip_on=False,
-        zorder=5,
-        label=r"$p_{0,\mathrm{bif}}$ to first order (Eq. 9)",
-    )
+    for key, style, label in _CURVES[: None if printed_eq11 else -1]:
+        ax.plot(p0, data[key], label=label, **style)
+    for key, style, label in _AXIS_MARKERS:
+        ax.plot([data[key]], [lam[0]], ls="none", clip_on=False, zorder=5, label=label, **style)
     star_lambda = np.interp(data["p0_star"], p0, data["lambda_clo"])
     ax.plot(
         [data["p0_star"]],
@@ -220,22 +149,19 @@ def _legend_handles(ax: "Axes", ncols: int) -> list:
     return out
 
 
-def plot_regime_diagram(
+@takes_model()
+def plot_meanfield_regimes(
     ax: "Axes | None" = None,
     *,
-    n_wound: float | int = 1,
     p0_range: tuple[float, float] = (3.0, 4.0),
     lambda_range: tuple[float, float] | None = None,
     resolution: int = 201,
     inset: bool | None = None,
     printed_eq11: bool = True,
     legend: bool = True,
-    gamma: float | int = GAMMA_DEFAULT,
-    n_cells: float | int = N_CELLS_DEFAULT,
-    rho: float | None = None,
-    rho_w: float | None = None,
+    model: Model,
 ) -> "Axes":
-    r"""Draw the regime diagram in the $(p_0, \lambda_W)$ plane (the paper's Fig. 3).
+    r"""Draw the mean-field regime diagram in the $(p_0, \lambda_W)$ plane (the paper's Fig. 3).
 
     The plane is shaded by [`vmjax.theory.regime`][]; drawn over it are the exact boundaries
     $\lambda_\mathrm{clo}$ (Eq. 10, solid black) and $\lambda_\mathrm{bif}$ (solid blue), the
@@ -243,7 +169,8 @@ def plot_regime_diagram(
     grey), with $p_{0,\mathrm{bif}}$ marked on the axis (exact: dot; Eq. 9: cross) and $p_0^*$
     by a star. The regime II region lies between the curves for $p_0^* < p_0 <
     p_{0,\mathrm{bif}}$: of width $\approx p_{0,\mathrm{crit}} (3/2 + 6\rho/\gamma) N_W \epsilon$,
-    a thin sliver for $N_W = 1$.
+    a thin sliver for $N_W = 1$. The numbers are [`vmjax.theory.regime_diagram_data`][]'s. (A
+    sweep's simulated diagram, Fig. 4, is [`vmjax.analysis.plot_sweep_diagram`][].)
 
     The legend (below the axes) says what each regime is (`REGIME_CAPTIONS`): I, the wound
     opens ($\lambda_W \leq \lambda_\mathrm{clo}$); II, it closes partially, to the positive
@@ -257,7 +184,6 @@ def plot_regime_diagram(
     **Arguments:**
 
     - `ax`: the matplotlib `Axes` to draw on; a new figure's if `None`.
-    - `n_wound`: $N_W$ (default 1).
     - `p0_range`: `(min, max)` of $p_0$ (default `(3.0, 4.0)`).
     - `lambda_range`: `(min, max)` of $\lambda_W$; default from 0 to
         $1.5 \lambda_\mathrm{clo}(p_{0,\min})$.
@@ -265,7 +191,7 @@ def plot_regime_diagram(
     - `inset`: add a zoom on the regime II sliver; default when $N_W < 5$.
     - `printed_eq11`: also draw Eq. 11 as printed.
     - `legend`: draw the legend, below the axes.
-    - `gamma`, `n_cells`, `rho`, `rho_w`: as for [`vmjax.theory.regime`][].
+    MODEL_ARGS
 
     **Returns:**
 
@@ -273,19 +199,20 @@ def plot_regime_diagram(
 
     **Raises:**
 
-    - `ValueError`: for a bad range, resolution or model parameter.
+    - `vmjax.ArgumentError`: for a bad range or resolution.
+    MODEL_RAISES
     """
-    params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
-    p0_range = _check_range("p0_range", *p0_range)
+    params = model.kwargs()
+    p0_range = check_range("p0_range", *p0_range)
     if lambda_range is None:
         top = float(lambda_clo(p0_range[0], **params))
         lambda_range = (0.0, 1.5 * top if top > 0 else 1.0)
     data = regime_diagram_data(p0_range, lambda_range, resolution=resolution, **params)
     ax = new_axes(ax, figsize=(6.0, 6.0) if legend else (5.0, 4.0))
     _draw_diagram(ax, data, legend=legend, printed_eq11=printed_eq11)
-    ax.set_title(rf"$N_W = {n_wound:g}$, $N_C = {n_cells:g}$, $\gamma = {gamma:g}$")
+    ax.set_title(_title(model))
     if inset is None:
-        inset = n_wound < 5
+        inset = bool(model.n_wound < 5)
     if inset:
         # Zoom on the sliver between p0* and p0_bif, where the curves are tangent.
         width = data["p0_bif"] - data["p0_star"]
@@ -303,27 +230,19 @@ def plot_regime_diagram(
     return ax
 
 
-def regime_diagram_figure(
-    n_wound: Sequence[float] = (1, 10),
-    *,
-    p0_range: tuple[float, float] = (3.0, 4.0),
-    lambda_range: tuple[float, float] | None = None,
-    resolution: int = 201,
-    printed_eq11: bool = True,
-    gamma: float | int = GAMMA_DEFAULT,
-    n_cells: float | int = N_CELLS_DEFAULT,
-    rho: float | None = None,
-    rho_w: float | None = None,
-) -> "Figure":
-    r"""A figure of regime diagrams side by side, one per $N_W$ (default 1 and 10, as Fig. 3).
+def meanfield_regimes_figure(n_wound: Sequence[float] = (1, 10), **kwargs: Any) -> "Figure":
+    r"""A figure of mean-field regime diagrams side by side, one per $N_W$ (default 1 and 10,
+    as Fig. 3).
 
     One legend below the panels explains the curves, the markers and the regimes (see
-    [`vmjax.theory.plot_regime_diagram`][]).
+    [`vmjax.analysis.plot_meanfield_regimes`][]).
 
     **Arguments:**
 
     - `n_wound`: the $N_W$ of each panel.
-    - the others: as for [`vmjax.theory.plot_regime_diagram`][].
+    - `**kwargs`: the keywords of [`vmjax.analysis.plot_meanfield_regimes`][] but `ax`,
+        `n_wound` and `legend` (`p0_range`, `lambda_range`, `resolution`, `inset`,
+        `printed_eq11`, `gamma`, `n_cells`, `rho`, `rho_w`), for every panel.
 
     **Returns:**
 
@@ -331,29 +250,17 @@ def regime_diagram_figure(
 
     **Raises:**
 
-    - `ValueError`: for an empty `n_wound` or a bad argument of a panel.
+    - `vmjax.ArgumentError`: for an empty `n_wound` or a bad argument of a panel.
     """
     from matplotlib.figure import Figure
 
     n_wound = list(n_wound)
     if not n_wound:
-        raise ValueError("`n_wound` must list at least one wound size")
+        raise ArgumentError("n_wound", n_wound, "must list at least one wound size")
     fig = Figure(figsize=(5.2 * len(n_wound), 5.6), layout="constrained")
     axes = fig.subplots(1, len(n_wound), squeeze=False)[0]
     for ax, nw in zip(axes, n_wound, strict=True):
-        plot_regime_diagram(
-            ax,
-            n_wound=nw,
-            p0_range=p0_range,
-            lambda_range=lambda_range,
-            resolution=resolution,
-            printed_eq11=printed_eq11,
-            legend=False,
-            gamma=gamma,
-            n_cells=n_cells,
-            rho=rho,
-            rho_w=rho_w,
-        )
+        plot_meanfield_regimes(ax, n_wound=nw, legend=False, **kwargs)
     ncols = 3 if len(n_wound) > 1 else 2
     fig.legend(
         handles=_legend_handles(axes[0], ncols),
@@ -365,44 +272,41 @@ def regime_diagram_figure(
     return fig
 
 
-def plot_energy(
+@takes_model(n_wound=10)
+def plot_meanfield_energy(
     ax: "Axes | None" = None,
     *,
     p0_values: Sequence[float] = (3.5, 3.6, 3.7, 3.75, 3.85),
     lambda_w: float | int = 0.0,
-    n_wound: float | int = 10,
     x_range: tuple[float, float] = (0.0, 2.0),
     resolution: int = 401,
-    gamma: float | int = GAMMA_DEFAULT,
-    n_cells: float | int = N_CELLS_DEFAULT,
-    rho: float | None = None,
-    rho_w: float | None = None,
     negative: bool = False,
+    model: Model,
 ) -> "Axes":
     r"""Draw $F(p_W) - F(0)$ against $p_W/p_W(0)$ for several $p_0$ (the paper's Fig. 2).
 
     The axis is the wound perimeter $p_W$ over its initial value $p_W(0) = \sqrt{N_W/\rho_W}$
     (bottom; in units of $\sqrt{A_0}$ on the top axis), from $p_W = 0$, where the wound has
-    closed; the energy is in units of $K A_0^2$. At $\lambda_W = 0$, $F$ (Eq. 6) is a double
-    well for $p_0 < p_{0,\mathrm{bif}}$ (a maximum at $p_W = 0$), whose minimum lies beyond
-    $p_W(0)$ for $p_0 < p_{0,\mathrm{crit}}$ (the wound opens) and inside it above (partial
-    closure), and a single well at 0 above $p_{0,\mathrm{bif}}$. A positive $\lambda_W$ adds the
-    slope $\lambda_W$ (closure). Each curve's label gives its regime; local minima are dots and
-    $p_W = p_W(0)$ is the dashed vertical line at 1.
+    closed; the energy ([`vmjax.theory.free_energy`][], Eq. 6) is in units of $K A_0^2$. At
+    $\lambda_W = 0$, $F$ is a double well for $p_0 < p_{0,\mathrm{bif}}$ (a maximum at
+    $p_W = 0$), whose minimum lies beyond $p_W(0)$ for $p_0 < p_{0,\mathrm{crit}}$ (the wound
+    opens) and inside it above (partial closure), and a single well at 0 above
+    $p_{0,\mathrm{bif}}$. A positive $\lambda_W$ adds the slope $\lambda_W$ (closure). Each
+    curve's label gives its regime; local minima are dots and $p_W = p_W(0)$ is the dashed
+    vertical line at 1.
 
     **Arguments:**
 
     - `ax`: the matplotlib `Axes`; a new figure's if `None`.
     - `p0_values`: the $p_0$ of the curves.
     - `lambda_w`: $\lambda_W$ (default 0).
-    - `n_wound`: $N_W$ (default 10).
     - `x_range`: `(min, max)` of $p_W/p_W(0)$ (default `(0, 2)`); clipped at 0 unless
         `negative`.
     - `resolution`: points per curve.
-    - `gamma`, `n_cells`, `rho`, `rho_w`: as for [`vmjax.theory.free_energy`][].
     - `negative`: also draw $p_W < 0$ (shaded), the formal continuation of Eq. 6 that is
         not a wound (a perimeter is not negative) but shows where the minimum that drives a
         closure lies; at $\lambda_W = 0$ it mirrors $p_W > 0$.
+    MODEL_ARGS
 
     **Returns:**
 
@@ -410,23 +314,27 @@ def plot_energy(
 
     **Raises:**
 
-    - `ValueError`: for a bad range, resolution, $p_0$ or model parameter, an `x_range` that
-        reaches past the whole tissue ($\rho_W p_W^2 \geq N_C$), or one below 0 only (without
+    - `vmjax.ArgumentError`: for a bad range, resolution or $p_0$, an `x_range` that reaches
+        past the whole tissue ($\rho_W p_W^2 \geq N_C$), or one below 0 only (without
         `negative`).
+    MODEL_RAISES
     """
-    params = dict(gamma=gamma, n_cells=n_cells, n_wound=n_wound, rho=rho, rho_w=rho_w)
-    x_range = _check_range("x_range", *x_range)
+    params = model.kwargs()
+    n_wound, n_cells = float(model.n_wound), float(model.n_cells)
+    x_range = check_range("x_range", *x_range)
     if not negative:
         if x_range[1] <= 0.0:
-            raise ValueError(
-                f"`x_range` {x_range} lies below p_W = 0; pass `negative=True` to draw the "
-                "formal continuation of F to negative perimeters"
+            raise ArgumentError(
+                "x_range",
+                x_range,
+                "lies below p_W = 0",
+                "pass `negative=True` to draw the formal continuation of F to negative perimeters",
             )
         x_range = (max(x_range[0], 0.0), x_range[1])
-    resolution = _check_resolution(resolution)
+    resolution = check_resolution(resolution)
     p0_values = [float(p) for p in p0_values]
     if not p0_values:
-        raise ValueError("`p0_values` must list at least one p0")
+        raise ArgumentError("p0_values", p0_values, "must list at least one p0")
     ax = new_axes(ax, figsize=(5.0, 4.0))
     p_init = float(initial_wound_perimeter(**params))
     x = np.linspace(*x_range, resolution)
@@ -476,25 +384,17 @@ def plot_energy(
     return ax
 
 
-def energy_figure(
-    *,
-    p0_values: Sequence[float] = (3.5, 3.6, 3.7, 3.75, 3.85),
-    lambda_w_values: Sequence[float] = (0.0, 0.2),
-    n_wound: float | int = 10,
-    x_range: tuple[float, float] = (0.0, 2.0),
-    resolution: int = 401,
-    gamma: float | int = GAMMA_DEFAULT,
-    n_cells: float | int = N_CELLS_DEFAULT,
-    rho: float | None = None,
-    rho_w: float | None = None,
-    negative: bool = False,
+def meanfield_energy_figure(
+    *, lambda_w_values: Sequence[float] = (0.0, 0.2), **kwargs: Any
 ) -> "Figure":
-    r"""A figure of energy landscapes side by side, one per $\lambda_W$ (as Fig. 2).
+    r"""A figure of mean-field energy landscapes side by side, one per $\lambda_W$ (as Fig. 2).
 
     **Arguments:**
 
     - `lambda_w_values`: the $\lambda_W$ of each panel (default 0 and 0.2).
-    - the others: as for [`vmjax.theory.plot_energy`][].
+    - `**kwargs`: the keywords of [`vmjax.analysis.plot_meanfield_energy`][] but `ax` and
+        `lambda_w` (`p0_values`, `x_range`, `resolution`, `negative`, `gamma`, `n_cells`,
+        `n_wound`, `rho`, `rho_w`), for every panel.
 
     **Returns:**
 
@@ -502,27 +402,15 @@ def energy_figure(
 
     **Raises:**
 
-    - `ValueError`: for an empty `lambda_w_values` or a bad argument of a panel.
+    - `vmjax.ArgumentError`: for an empty `lambda_w_values` or a bad argument of a panel.
     """
     from matplotlib.figure import Figure
 
     lambda_w_values = [float(lam) for lam in lambda_w_values]
     if not lambda_w_values:
-        raise ValueError("`lambda_w_values` must list at least one lambda_W")
+        raise ArgumentError("lambda_w_values", lambda_w_values, "must list at least one lambda_W")
     fig = Figure(figsize=(5.0 * len(lambda_w_values), 4.0), layout="constrained")
     axes = fig.subplots(1, len(lambda_w_values), squeeze=False)[0]
     for ax, lam in zip(axes, lambda_w_values, strict=True):
-        plot_energy(
-            ax,
-            p0_values=p0_values,
-            lambda_w=lam,
-            n_wound=n_wound,
-            x_range=x_range,
-            resolution=resolution,
-            gamma=gamma,
-            n_cells=n_cells,
-            rho=rho,
-            rho_w=rho_w,
-            negative=negative,
-        )
+        plot_meanfield_energy(ax, lambda_w=lam, **kwargs)
     return fig
