@@ -6,9 +6,10 @@ for the layouts vmjax can use, against one system in a loop, in the same run.
 
 Case: 225-cell hexagonal tissue with a one-cell wound, float64, 200 Euler steps per call.
 Layouts: `single` (one system), `naive_vmap` (`jax.vmap` of the single-system force),
-`shared` (one topology, batch on the last axis: `vmjax.physics.shared_forces`, what a sweep uses
-while members share their network), `flat` (each member its own topology, laid out as one
-disjoint network: `vmjax.physics.flat_forces`, after T1s or across networks) and `lax_map`.
+`shared` (one topology, batch on the last axis: `vmjax.physics.internal.shared_forces`, what
+a sweep uses while members share their network), `flat` (each member its own topology, laid
+out as one disjoint network: `vmjax.physics.internal.flat_forces`, after T1s or across
+networks) and `lax_map`.
 Each is timed 7 times interleaved; the median per system-step is reported.
 """
 
@@ -39,7 +40,7 @@ def main(argv=None):
     import jax.numpy as jnp
 
     from vmjax.dynamics import vector_field
-    from vmjax.physics import flat_forces, shared_forces
+    from vmjax.physics.internal import flat_forces, shared_forces
     from vmjax.topology import tissue_topology
 
     def _single_forces(y, topo, params):

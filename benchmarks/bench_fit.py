@@ -3,6 +3,7 @@
 reference simulator (`_numba_reference.euler_curve`), same data, start and tolerance.
 
     python benchmarks/bench_fit.py [--repeat 3] [--out benchmarks/results/fit.json]
+    python benchmarks/bench_fit.py --only ramp [--repeat 1]   # the ramp case of issue 18
 
 Case (issue 9): gamma, p0 and lambda_W fitted to a 40-point wound perimeter curve of the
 225-cell hexagonal wound (N_W = 1), made by `simulate` at (1, 3.55, 0.7) (rtol 1e-10) on
@@ -236,13 +237,224 @@ def _fit_scipy(case, folder, dt, repeat_warm):
     }
 
 
+# ------------------------------------------------------------------------------ the ramp case
+# Issue 18: a 20-point recoil-then-closure area curve of the 225-cell hexagonal tissue (relaxed
+# intact for 2.5 tau_mu, then a 10-cell wound) under Ramp(0, 2, 2, 0.5) at p0 = 3.55
+# (docs/model.md section 9: a recoil of 22% at t = 1.7), in seconds (108 s per tau_mu, the
+# wing disc's scale), up to t = 15 tau_mu (the area at 20% of the first; the first T1 comes at
+# 16.7, so both models, vmjax with T1s and the numba reference without, are the same on the
+# data's window), 1% noise (of the first value); free p0, lambda_1, t_on, t_ramp and the
+# time scale (lambda_0 = 0, gamma = 1.429 fixed) from a start 10-15% off, unit weights.
+RAMP_TRUTH = dict(p0=3.55, lambda_1=2.0, t_on=2.0, t_ramp=0.5, time_scale=108.0)
+RAMP_START = dict(p0=3.25, lambda_1=2.3, t_on=2.3, t_ramp=0.57, time_scale=95.0)
+RAMP_NAMES = tuple(RAMP_TRUTH)
+RAMP_POINTS, RAMP_T_END, RAMP_GAMMA = 20, 15.0, 1.429
+NUMBA_RAMP_DT = {"default": 1e-2, "matched": 5e-4}
+
+
+def _ramp_tissue():
+    import vmjax
+
+    hexa = vmjax.hexagonal_tissue(15, 15)
+    relaxed = vmjax.relax(hexa, vmjax.Params(RAMP_GAMMA, RAMP_TRUTH["p0"], 0.0), 2.5)
+    return vmjax.make_wound(relaxed, 10)
+
+
+def make_ramp_data(folder) -> Path:
+    """The ramp case's curve (`folder/ramp.npz`: `t` in seconds, `y`, the exact `clean`) and
+    its tissue (`folder/ramp.json`)."""
+    import vmjax
+
+    tissue = _ramp_tissue()
+    tr = RAMP_TRUTH
+    params = vmjax.Params(RAMP_GAMMA, tr["p0"], vmjax.Ramp(0.0, tr["lambda_1"], tr["t_on"],
+                                                          tr["t_ramp"]))  # fmt: skip
+    ts = np.linspace(0.0, RAMP_T_END, RAMP_POINTS)
+    run = vmjax.simulate(tissue, params, RAMP_T_END, save_ts=ts, rtol=1e-10, atol=1e-12)
+    clean = np.asarray(run.wound_area[:RAMP_POINTS])
+    y = clean + NOISE * clean[0] * np.random.default_rng(0).standard_normal(RAMP_POINTS)
+    n_t1 = sum(1 for t, kind, _ in run.t1_events if kind == "t1" and t <= RAMP_T_END)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tissue.save(folder / "ramp.json")
+    np.savez(folder / "ramp.npz", t=ts * tr["time_scale"], y=y, clean=clean, n_t1=n_t1)
+    return folder
+
+
+def _fit_vmjax_ramp(folder, rtol, repeat_warm, profile_points=15):
+    t_import = time.perf_counter()
+    import vmjax
+    from vmjax.inference import FitData
+
+    t_import = time.perf_counter() - t_import
+    d = np.load(Path(folder) / "ramp.npz")
+    tissue = vmjax.load_tissue(Path(folder) / "ramp.json")
+    data = FitData.from_arrays(d["t"], area=d["y"])
+    kw = dict(tension="ramp", fit=RAMP_NAMES[:4], time_unit="s", start=RAMP_START, rtol=rtol,
+              fixed=dict(gamma=RAMP_GAMMA, lambda_0=0.0), n_starts=1)  # fmt: skip
+    t0 = time.perf_counter()
+    res = vmjax.fit(data, tissue, **kw)
+    first = time.perf_counter() - t0
+    warm = []
+    for _ in range(repeat_warm):
+        t0 = time.perf_counter()
+        again = vmjax.fit(data, tissue, **kw)
+        warm.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    prof = again.profile("t_on", n=profile_points)
+    t_profile = time.perf_counter() - t0
+    return {
+        "import_s": t_import,
+        "first_fit_s": first,
+        "warm_fit_s": warm,
+        "first_compilation_s": first - min(warm) if warm else None,
+        "profile_s": t_profile,
+        "profile_points": len(prof["grid"]),
+        "profile": prof,
+        "estimates": res.estimates,
+        "stderr": res.stderr,
+        "cost": res.cost,
+        "status": res.status,
+        "converged": res.converged,
+        "n_iterations": res.n_iterations,
+        "n_rerecords": res.n_rerecords,
+    }
+
+
+def _fit_scipy_ramp(folder, dt, repeat_warm):
+    t_import = time.perf_counter()
+    from scipy.optimize import least_squares
+
+    nr = _numba_module()
+    t_import = time.perf_counter() - t_import
+    d = np.load(Path(folder) / "ramp.npz")
+    network = json.loads((Path(folder) / "ramp.json").read_text())
+    packed = nr.pack(network)
+    x0 = np.ascontiguousarray(network["vertices"], dtype=np.float64)
+    t, y = d["t"], d["y"]
+    n_runs = [0]
+
+    def natural(u):
+        return np.exp(u[0]), np.exp(u[1]), u[2], np.exp(u[3]), np.exp(u[4])
+
+    def residuals(u):
+        p0, l1, on, width, s = natural(u)
+        n_runs[0] += 1
+        _, area = nr.euler_curve_ramp(x0, *packed, RAMP_GAMMA, p0, 0.0, l1, on, width, dt, t / s)
+        return area - y
+
+    st = RAMP_START
+    u0 = np.array([np.log(st["p0"]), np.log(st["lambda_1"]), st["t_on"], np.log(st["t_ramp"]),
+                   np.log(st["time_scale"])])  # fmt: skip
+
+    def one_fit():
+        n_runs[0] = 0
+        return least_squares(residuals, u0, jac="2-point", method="lm", xtol=1e-6, ftol=1e-6)
+
+    t0 = time.perf_counter()
+    sol = one_fit()
+    first = time.perf_counter() - t0
+    runs = n_runs[0]
+    warm = []
+    for _ in range(repeat_warm):
+        t0 = time.perf_counter()
+        one_fit()
+        warm.append(time.perf_counter() - t0)
+    tr = RAMP_TRUTH
+    _, area = nr.euler_curve_ramp(x0, *packed, RAMP_GAMMA, tr["p0"], 0.0, tr["lambda_1"],
+                                  tr["t_on"], tr["t_ramp"], dt, t / tr["time_scale"])  # fmt: skip
+    return {
+        "import_s": t_import,
+        "first_fit_s": first,
+        "warm_fit_s": warm,
+        "estimates": dict(zip(RAMP_NAMES, map(float, natural(sol.x)))),
+        "cost": 0.5 * float(np.sum(sol.fun**2)),
+        "status": sol.message,
+        "converged": bool(sol.success),
+        "n_simulations": runs,
+        "model_error": float(np.max(np.abs(area - d["clean"]) / d["clean"][0])),
+    }
+
+
+def _spawn_ramp(side, folder, setting, warm) -> dict:
+    cmd = [sys.executable, __file__, "--child", side, "--case", "ramp", "--data", str(folder),
+           "--setting", repr(setting), "--warm", str(warm)]  # fmt: skip
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))
+    if proc.returncode != 0:
+        raise RuntimeError(f"{side} ramp failed:\n{proc.stderr[-4000:]}")
+    line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
+    out = json.loads(line[len("RESULT ") :])
+    out["process_s"] = time.perf_counter() - t0
+    return out
+
+
+def ramp_benchmark(folder, repeat: int, warm: int) -> dict:
+    """The ramp case, side by side: vmjax (rtol 1e-6 and 1e-8) and scipy + numba (dt 1e-2 and
+    5e-4), `repeat` fresh processes each, interleaved; ratios of medians."""
+    if not (Path(folder) / "ramp.npz").exists():
+        subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                        "import bench_fit; bench_fit.make_ramp_data(sys.argv[2])", str(HERE),
+                        str(folder)], check=True)  # fmt: skip
+    plan = [("scipy", f"scipy_{k}", dt) for k, dt in NUMBA_RAMP_DT.items()]
+    plan += [("vmjax", f"vmjax_{k}", r) for k, r in VMJAX_RTOL.items()]
+    runs: dict = {}
+    load = [os.getloadavg()[0]]
+    for r in range(repeat):
+        for side, key, setting in plan:
+            print(f"ramp round {r + 1}/{repeat}: {key} ({setting:g})", flush=True)
+            runs.setdefault(key, []).append(_spawn_ramp(side, folder, setting, warm))
+            load.append(os.getloadavg()[0])
+    table = {}
+    for key, items in runs.items():
+        table[key] = {
+            "cold_fit_s": statistics.median(x["import_s"] + x["first_fit_s"] for x in items),
+            "warm_fit_s": statistics.median(min(x["warm_fit_s"]) for x in items),
+            "estimates": items[0]["estimates"],
+            "cost": items[0]["cost"],
+            "converged": items[0]["converged"],
+        }
+        if key.startswith("vmjax"):
+            table[key]["first_compilation_s"] = statistics.median(
+                x["first_compilation_s"] for x in items
+            )
+            table[key]["profile_s"] = statistics.median(x["profile_s"] for x in items)
+            table[key]["profile_over_warm_fit"] = table[key]["profile_s"] / table[key]["warm_fit_s"]
+            table[key]["n_rerecords"] = items[0]["n_rerecords"]
+        else:
+            table[key]["model_error"] = items[0]["model_error"]
+            table[key]["n_simulations"] = items[0]["n_simulations"]
+    ratios = {}
+    for v, s in (("matched", "matched"), ("default", "default"), ("default", "matched")):
+        a, b = table[f"vmjax_{v}"], table[f"scipy_{s}"]
+        ratios[f"vmjax_{v}/scipy_{s}"] = {
+            "warm": a["warm_fit_s"] / b["warm_fit_s"],
+            "cold": a["cold_fit_s"] / b["cold_fit_s"],
+        }
+    return {
+        "case": dict(truth=RAMP_TRUTH, start=RAMP_START, n_points=RAMP_POINTS, t_end=RAMP_T_END,
+                     noise=NOISE, numba_dt=NUMBA_RAMP_DT, vmjax_rtol=VMJAX_RTOL),
+        "summary": table,
+        "ratios": ratios,
+        "targets": {"warm": 0.5, "cold": 2.0, "first_compilation_s": 6.0,
+                    "profile_over_warm_fit": 15.0},
+        "load_average": {"min": min(load), "max": max(load)},
+        "runs": runs,
+    }  # fmt: skip
+
+
 # ------------------------------------------------------------------------------ driver
 def _child(args) -> None:
-    if args.side == "vmjax":
+    if args.case == "ramp":
+        if args.side == "vmjax":
+            out = _fit_vmjax_ramp(args.data, args.setting, args.warm)
+        else:
+            out = _fit_scipy_ramp(args.data, args.setting, args.warm)
+    elif args.side == "vmjax":
         out = _fit_vmjax(args.case, args.data, args.setting, args.warm, args.cache)
     else:
         out = _fit_scipy(args.case, args.data, args.setting, args.warm)
-    print("RESULT " + json.dumps(out))
+    print("RESULT " + json.dumps(out, default=float))
 
 
 def _spawn(side, case, folder, setting, warm, cache=None) -> dict:
@@ -278,11 +490,25 @@ def main(argv=None) -> None:
     ap.add_argument("--setting", type=float)
     ap.add_argument("--cache", help="persistent XLA cache folder (vmjax side)")
     ap.add_argument("--data", help="folder of the synthetic curves (made once, then shared)")
+    ap.add_argument("--only", choices=("ramp",), help="only the ramp case (issue 18), into the "
+                    "'ramp' entry of --out (the rest of the file kept)")  # fmt: skip
     args = ap.parse_args(argv)
     if args.child:
         args.side = args.child
         return _child(args)
     folder = Path(args.data or tempfile.mkdtemp(prefix="vmjax-bench-fit-"))
+    if args.only == "ramp":
+        out = Path(args.out)
+        result = json.loads(out.read_text()) if out.exists() else {}
+        result["ramp"] = ramp_benchmark(folder, args.repeat, args.warm)
+        result["ramp"]["machine"] = dict(platform=platform.platform(), cpus=os.cpu_count(),
+                                         versions=_versions())  # fmt: skip
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=1, default=float) + "\n")
+        r = result["ramp"]
+        print(json.dumps({k: r[k] for k in ("summary", "ratios", "load_average")}, indent=1,
+                         default=float))  # fmt: skip
+        return None
     for case in ("hex225", "voronoi200"):
         if not (folder / f"{case}.npz").exists():
             print(f"making the data of {case} in {folder}", flush=True)

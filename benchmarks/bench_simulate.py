@@ -7,6 +7,12 @@ Case (issue 2): gamma = 1.429, p0 = 3.7, lambda_W = 0.05, N_W = 1, where the wou
 and neither closes nor opens by t = 10. Both are timed after compilation (second call onwards),
 interleaved A/B so that machine noise hits both alike; the ratio of medians is the figure of
 merit. Compile times are reported separately.
+
+`tension` (issue 17): the same wound under a wound tension that builds up in time,
+`Ramp(0, 2 lambda_W, t_on=4, t_ramp=1)` (settled at t = 7, so the run has the open stop's gate
+segment), against the constant `lambda_W`, interleaved in the same run, per accepted step, with
+the default adaptive solver and with Euler at dt = 0.01 (the sweeps' fixed step). Target: at
+most 1.1x the constant tension's cost per step.
 """
 
 from __future__ import annotations
@@ -114,12 +120,59 @@ def main(argv=None):
             "backend": jax.default_backend(),
         },
     }
+    result["tension"] = _tension_case(vmjax, tissue, args)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)
     print(json.dumps({k: result[k] for k in ("numba_euler", "vmjax_default")}, indent=1))
     print(f"ratio vmjax/numba: median {result['ratio_median']:.3f}, min {result['ratio_min']:.3f}")
+    for name, row in result["tension"]["solvers"].items():
+        print(f"ramp / constant per step ({name}): median {row['ratio_per_step_median']:.3f}")
     return result
+
+
+def _tension_case(vmjax, tissue, args):
+    """Per-step cost of a ramped wound tension against the constant one (same run)."""
+    ramp = vmjax.Ramp(0.0, 2.0 * args.lambda_w, 4.0, 1.0)
+    cases = {
+        "constant": vmjax.Params(args.gamma, args.p0, args.lambda_w),
+        "ramp": vmjax.Params(args.gamma, args.p0, ramp),
+    }
+    solvers = {"default": {}, "euler_dt0.01": {"solver": "euler", "dt": 0.01}}
+    out = {}
+    for sname, opts in solvers.items():
+        for params in cases.values():  # compile both first
+            vmjax.simulate(tissue, params, 10.0, **opts)
+        times = {k: [] for k in cases}
+        res = {}
+        for _ in range(args.repeat):
+            for k, params in cases.items():
+                t0 = time.perf_counter()
+                res[k] = vmjax.simulate(tissue, params, 10.0, **opts)
+                times[k].append(time.perf_counter() - t0)
+        row = {}
+        for k in cases:
+            n = max(res[k].n_steps, 1)
+            row[k] = {
+                "steps": res[k].n_steps,
+                "segments": len(res[k].schedule),
+                "outcome": str(res[k].outcome),
+                "median_s": statistics.median(times[k]),
+                "us_per_step_median": 1e6 * statistics.median(times[k]) / n,
+                "us_per_step_min": 1e6 * min(times[k]) / n,
+            }
+        row["ratio_per_step_median"] = (
+            row["ramp"]["us_per_step_median"] / row["constant"]["us_per_step_median"]
+        )
+        row["ratio_per_step_min"] = (
+            row["ramp"]["us_per_step_min"] / row["constant"]["us_per_step_min"]
+        )
+        out[sname] = row
+    return {
+        "ramp": {"lambda_0": 0.0, "lambda_1": 2.0 * args.lambda_w, "t_on": 4.0, "t_ramp": 1.0},
+        "solvers": out,
+        "target_ratio_per_step": 1.1,
+    }
 
 
 if __name__ == "__main__":

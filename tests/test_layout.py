@@ -162,3 +162,85 @@ def test_public_names_resolve_and_import_is_light():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def _init_names(path: pathlib.Path) -> set[str]:
+    return {
+        a.asname or a.name
+        for node in ast.parse(path.read_text()).body
+        if isinstance(node, ast.ImportFrom)
+        for a in node.names
+    }
+
+
+def test_one_export_list_per_package():
+    """A stage's public names are those its `__init__` imports; its internals (what other stages
+    need but users should not) are in `<stage>/internal.py`, never both; private modules keep
+    no `__all__` of their own to drift from the package's."""
+    for init in sorted(ROOT.glob("*/__init__.py")):
+        internal = init.parent / "internal.py"
+        if internal.exists():
+            both = _init_names(init) & _init_names(internal)
+            assert not both, f"{init.parent.name}: public and internal: {sorted(both)}"
+    stray = [
+        str(p.relative_to(ROOT))
+        for p in sorted(ROOT.glob("*/**/*.py"))
+        if p.name not in ("__init__.py", "internal.py")
+        and any(
+            isinstance(n, ast.Assign)
+            and any(getattr(t, "id", None) == "__all__" for t in n.targets)
+            for n in ast.parse(p.read_text()).body
+        )
+    ]
+    assert not stray, f"private modules with an `__all__`: {stray}"
+
+
+def test_stages_import_other_stages_through_their_package_or_internal():
+    """`from ..dynamics._segment import x` in another stage bypasses the package's export list:
+    cross-stage imports go through `vmjax.<stage>` (public) or `vmjax.<stage>.internal`."""
+    bad = []
+    for module, path in _modules():
+        here = _stage(module) if module != "vmjax" else "vmjax"
+        for target, _ in _imports(module, path):
+            parts = target.split(".")
+            if len(parts) >= 3 and parts[1] != here and parts[1] in RANK:
+                if parts[2] != "internal" and parts[2].startswith("_"):
+                    bad.append((module, target))
+    assert not bad, f"imports of another stage's private modules: {bad}"
+
+
+def test_moved_internals_still_resolve_with_a_warning():
+    import vmjax.dynamics
+    import vmjax.dynamics.internal
+
+    with pytest.warns(DeprecationWarning, match="vmjax.dynamics.internal.segment_impl"):
+        f = vmjax.dynamics.segment_impl
+    assert f is vmjax.dynamics.internal.segment_impl
+    with pytest.raises(AttributeError):
+        vmjax.dynamics.no_such_name  # noqa: B018
+
+
+def _code_lines(fn: ast.FunctionDef, lines: list[str]) -> int:
+    """Lines of code of a function: not its docstring, blank lines or comments."""
+    body = fn.body
+    doc = isinstance(body[0], ast.Expr) and isinstance(
+        getattr(body[0], "value", None), ast.Constant
+    )
+    start = body[1].lineno if doc and len(body) > 1 else body[0].lineno
+    if doc and len(body) == 1:
+        return 0
+    code = (s.strip() for s in lines[start - 1 : fn.end_lineno])
+    return sum(1 for s in code if s and not s.startswith("#"))
+
+
+def test_no_function_over_120_lines_of_code():
+    long = []
+    for module, path in _modules():
+        text = path.read_text()
+        lines = text.splitlines()
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = _code_lines(node, lines)
+                if n > 120:
+                    long.append((module, node.name, n))
+    assert not long, f"functions over 120 lines of code: {long}"

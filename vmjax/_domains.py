@@ -388,8 +388,11 @@ DOMAINS: dict[str, Domain] = {
     # ---- fits (`vmjax.fit`)
     "cell_area": Domain(_REAL, 0, 1e12, lo_open=True, why="mean cell area in the data's units^2"),
     "n_starts": Domain(_INT, 1, 1000, why="solves of a fit from different starts (best kept)"),
-    "noise": Domain("choice", choices=("abs", "rel"), why="a fit's noise model (abs: common "
-                    "sigma; rel: sigma proportional to the value)"),
+    "noise": Domain(
+        "choice",
+        choices=("abs", "rel"),
+        why="a fit's noise model (abs: common sigma; rel: sigma proportional to the value)",
+    ),
     "time_unit": Domain("choice", choices=("s", "min", "h"), why="the time unit of a fit's data"),
     # ---- animations (`vmjax.analysis.animate`)
     "frames": Domain(_INT, 2, 2000, why="frames of an animation"),

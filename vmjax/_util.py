@@ -22,7 +22,28 @@ __all__ = [
     "json_default",
     "versions",
     "progress_bar",
+    "moved_to_internal",
 ]
+
+
+def moved_to_internal(package: str, name: str):
+    """A stage package's `__getattr__`: `name`, moved to `<package>.internal`, with a
+    `DeprecationWarning` (its internals were once exported with the public names); otherwise
+    the usual `AttributeError`."""
+    import importlib
+    import warnings
+
+    if not name.startswith("__"):
+        internal = importlib.import_module(package + ".internal")
+        if name in vars(internal):
+            warnings.warn(
+                f"{package}.{name} is internal and has moved to {package}.internal.{name}; "
+                "its name and signature may change without notice",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return getattr(internal, name)
+    raise AttributeError(f"module {package!r} has no attribute {name!r}")
 
 
 def safe_sqrt(d2, xp=None):

@@ -152,7 +152,7 @@ def test_cli_round_is_written_to_the_compilation_cache(tmp_path):
     import subprocess
     import sys
 
-    env = dict(os.environ, VMJAX_CACHE_DIR=str(tmp_path / "cache"))
+    env = dict(os.environ, VMJAX_CACHE="1", VMJAX_CACHE_DIR=str(tmp_path / "cache"))
     env.pop("EQX_ON_ERROR", None)
     cmd = [
         sys.executable,

@@ -174,3 +174,15 @@ def test_animate_a_run_with_a_ramp(capsys, tmp_path):
     out = tmp_path / "b.gif"
     assert main(["animate", str(sw), "--run", "0", "--out", str(out), "--frames", "3"]) == 0
     assert out.stat().st_size > 1000, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [[c, "--help"] for c in ("simulate", "sweep", "fit", "sensitivity", "animate", "reproduce")]
+    + [["theory", "thresholds", "--help"], ["network", "from-image", "--help"], ["--help"]],
+)
+def test_every_help_text_renders(argv, capsys):
+    """argparse formats help strings with %: every flag's help (made from the one table of
+    arguments) must render."""
+    assert main(argv) == 0
+    assert "usage:" in capsys.readouterr().out

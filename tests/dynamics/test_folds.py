@@ -7,7 +7,8 @@ from helpers import perturbed
 
 import vmjax
 from vmjax.physics import star_margin
-from vmjax.topology import Network, face_margins, tissue_topology
+from vmjax.topology import Network, tissue_topology
+from vmjax.topology.internal import face_margins
 
 
 @pytest.fixture(scope="module")

@@ -251,6 +251,19 @@ def test_sensitivity_matches_differences_of_simulate():
     assert len(ax.lines) == 3 + 2 and ax.get_xlabel().startswith("time")
 
 
+def test_sensitivity_to_a_ramps_parameters_matches_differences_of_simulate():
+    """d closure time / d (lambda_0, lambda_1, t_on, t_ramp) of a ramped tension against
+    central differences of `simulate` re-run (issue 17): a later or slower cable closes later."""
+    tissue = vmjax.make_wound(vmjax.voronoi_tissue(64, 1), 1)
+    params = vmjax.Params(1.0, 3.6, vmjax.Ramp(0.1, 1.0, 0.5, 0.2))
+    s = vmjax.sensitivity(tissue, params, 4.0, ts=np.linspace(0, 2.0, 9), fd_check=True)
+    assert s.outcome == "closed" and s.valid
+    assert {"lambda_0", "lambda_1", "t_on", "t_ramp"} <= set(s.closure_gradient)
+    assert s.fd["max_relative_error"] < 1e-4
+    g = s.closure_gradient
+    assert g["t_on"] > 0 and g["lambda_1"] < 0 and g["lambda_0"] < 0
+
+
 def test_sensitivity_samples_after_the_end():
     """Sample times after the run's end (its closure) hold the closed wound; times after t_max
     and float32 runs are refused before anything runs."""

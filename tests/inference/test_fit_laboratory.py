@@ -187,8 +187,20 @@ def test_fit_json_contract(tmp_path, capsys):
     assert rc == 0, printed
     assert "tau_mu = " in printed and " s\n" in printed
     j = json.loads((out / "fit.json").read_text())
-    for key in ("predicted", "residuals", "noise", "log_likelihood", "aic", "aicc", "bic",
-                "starts", "profiles", "comparison", "tension", "tau_mu"):
+    for key in (
+        "predicted",
+        "residuals",
+        "noise",
+        "log_likelihood",
+        "aic",
+        "aicc",
+        "bic",
+        "starts",
+        "profiles",
+        "comparison",
+        "tension",
+        "tau_mu",
+    ):
         assert key in j, key
     assert j["tau_mu"]["unit"] == "s" and 40 < j["tau_mu"]["value"] < 80
     assert len(j["predicted"]["area"]) == len(j["residuals"]["area"]) == 20
@@ -205,7 +217,7 @@ def test_cli_fits_a_ramp(tmp_path, capsys):
     """`vmjax fit --params lambda_0,lambda_1,t_on,t_ramp`: the ramp's parameters by their
     names, the others fixed by their flags."""
     path = tmp_path / "curve.csv"
-    np.savetxt(path, np.column_stack([T, _noisy(_ramp_curve(), 1)]), delimiter=",",
+    np.savetxt(path, np.column_stack([T, _noisy(_ramp_curve(lambda_0=0.4), 1)]), delimiter=",",
                header="t,perimeter", comments="")  # fmt: skip
     argv = ["fit", str(path), "--model", "meanfield", "--params", "lambda_0,lambda_1,t_on,t_ramp",
             "--gamma", "1", "--p0", "3.45", "--json"]  # fmt: skip

@@ -163,3 +163,24 @@ def test_load_tissue_errors(tmp_path):
         vmjax.voronoi_tissue(16, min_edge=-1.0)
     with pytest.raises(vmjax.ArgumentError, match="min_edge"):
         vmjax.voronoi_tissue(16, min_edge=0.9)
+
+
+def test_fixed_ring_has_no_box(tmp_path):
+    """Tissues with a fixed outer ring are unchanged by periodic boxes: `box` is None, their
+    files carry no box, and files without one load as fixed-ring tissues."""
+    t = vmjax.make_wound(vmjax.hexagonal_tissue(5, 5), 1)
+    assert t.box is None and not t.is_periodic
+    assert t.to_dict()["box"] is None
+    p = tmp_path / "ring.json"
+    t.save(p)
+    raw = json.loads(p.read_text())
+    assert "box" not in raw
+    assert vmjax.load_tissue(p).box is None
+    raw["box"] = None  # an explicit null is the fixed ring too
+    p.write_text(json.dumps(raw))
+    assert vmjax.load_tissue(p).box is None
+    # Outlines are the vertices themselves, offsets zero.
+    np.testing.assert_array_equal(t.outline(t.cells[0]), t.vertices[list(t.cells[0])])
+    np.testing.assert_array_equal(t.offsets(t.wound), 0)
+    with pytest.raises(MalformedNetworkError, match="box must be"):
+        Tissue.from_dict({**_tri_square(), "box": [0.0, 1.0]})

@@ -9,7 +9,8 @@ import vmjax
 from vmjax.sweeps._events import locate_stop
 from vmjax.sweeps._kernel import FixedStepConfig, _Batch, _step
 from vmjax.sweeps._slots import batch_capacity
-from vmjax.topology import TOPOLOGY_FIELDS, Network, pad_to
+from vmjax.topology import TOPOLOGY_FIELDS, Network
+from vmjax.topology.internal import pad_to
 
 T_MAX = 4.0
 

@@ -9,7 +9,8 @@ import vmjax
 from vmjax.sweeps._events import locate_stop
 from vmjax.sweeps._slots import batch_capacity
 from vmjax.sweeps._stars import answer_star
-from vmjax.topology import Network, pad_to
+from vmjax.topology import Network
+from vmjax.topology.internal import pad_to
 
 
 @pytest.fixture(scope="module")

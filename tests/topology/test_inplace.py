@@ -6,7 +6,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vmjax
-from vmjax.topology import Network, kernel_weights
+from vmjax.topology import Network
+from vmjax.topology.internal import kernel_weights
 
 #: The per-edge fields of the padded arrays (compared edge by edge: a rebuild orders the edges
 #: by their ends, the in-place update keeps each edge's row).
@@ -114,8 +115,8 @@ def test_kernel_centre_solves_the_linear_programme(seed, n):
     an LP solver (HiGHS) finds: the Chebyshev centre of a star-shaped polygon's kernel."""
     from scipy.optimize import linprog
 
-    from vmjax.mesh import polygon_area
-    from vmjax.topology import kernel_centre
+    from vmjax.mesh.internal import polygon_area
+    from vmjax.topology.internal import kernel_centre
 
     rng = np.random.default_rng(seed)
     ang = np.sort(rng.uniform(0, 2 * np.pi, n))

@@ -7,7 +7,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import vmjax
-from vmjax.topology import Network, TopologyError, edge_table
+from vmjax.topology import Network, TopologyError
+from vmjax.topology.internal import edge_table
 
 
 def _eligible_edges(net):

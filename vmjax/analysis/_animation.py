@@ -19,8 +19,6 @@ import numpy as np
 
 from .._domains import ArgumentError, DataError, InputError
 
-__all__ = ["animate", "load_run"]
-
 _NO_VALUE = ArgumentError.NO_VALUE
 _KINDS = "vmjax simulate or vmjax sweep"
 
@@ -69,7 +67,7 @@ def _load_sweep_run(folder: Path, run: int | None) -> dict[str, Any]:
     """Run `run` of a sweep folder, from its row, its configuration and `tissues/`."""
     from ..mesh import load_tissue
     from ..physics import Params, tension_from_dict
-    from ..sweeps import tissue_hash, tissue_path
+    from ..sweeps.internal import tissue_hash, tissue_path
 
     res, i, homes = _sweep_run(folder, run)
     row = {k: v[i] for k, v in res.table.items()}

@@ -8,20 +8,6 @@ import numpy as np
 from .._domains import ArgumentError
 from ._thresholds import family, group_keys
 
-__all__ = [
-    "OUTCOME_STYLES",
-    "FIT_COLOUR",
-    "THEORY_COLOUR",
-    "BAND_COLOUR",
-    "SYMBOL",
-    "panel",
-    "describe",
-    "FAMILY_NAMES",
-    "theory_params",
-    "outcome_handle",
-    "draw_band",
-]
-
 #: Marker and colour of each outcome: distinct in shape as well as colour, so that they survive
 #: greyscale printing (open is hollow, closed filled).
 OUTCOME_STYLES: dict[str, dict[str, Any]] = {

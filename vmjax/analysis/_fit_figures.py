@@ -33,8 +33,6 @@ from ._thresholds import (
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["plot_threshold_fit", "plot_closure_times"]
-
 
 _THRESHOLD_COLUMNS = {
     "p0",

@@ -14,8 +14,6 @@ from .._plotting import new_axes, rc
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["plot_fit", "plot_profile", "plot_comparison", "plot_sensitivity"]
-
 _LABEL = {"perimeter": "wound perimeter", "area": "wound area"}
 _SYMBOL = {
     "gamma": r"\gamma",
@@ -50,7 +48,8 @@ def _estimates_text(result) -> str:
     s = result.estimates.get("time_scale", result.fixed.get("time_scale", 1.0))
     for n in result.names:
         se = result.stderr.get(n)
-        sym = _SYMBOL.get(n.split("[")[0], n)
+        base, _, label = n.partition("[")
+        sym = _SYMBOL.get(base, base) + (f"[{label[:-1]}]" if label else "")
         if se is None and result.identifiability.undetermined:
             loose.append(f"${sym}$")  # a point of the undetermined line: not an estimate
         elif n == "time_scale" and unit:
@@ -111,19 +110,6 @@ def _ylabel(result, measures) -> str:
     return r"wound size ($\sqrt{A_0}$, $A_0$)"
 
 
-def _observed(result, m):
-    """A measure's observations, normalised by each curve's first as the fit did."""
-    data = result.data
-    y = np.asarray(data.values[m], dtype=float)
-    if result.settings.get("normalise"):
-        first = np.empty(data.n)
-        for c in range(len(data.curve_names)):
-            sel = data.curve == c
-            first[sel] = y[sel][np.argmin(data.t[sel])]
-        y = y / first
-    return y
-
-
 def _draw_data(top, bottom, result, measures) -> None:
     """The data, the fitted curve(s) and the residuals, one colour per curve and measure (the
     curves and the residuals come from the same evaluation of the model: `FitResult.curve`)."""
@@ -131,8 +117,10 @@ def _draw_data(top, bottom, result, measures) -> None:
     r = np.asarray(result.residuals, dtype=float)
     curves = result.curve.get("curves") or {data.curve_names[0]: result.curve}
     several = len(data.curve_names) > 1
+    from ..inference.internal import observed
+
     for j, m in enumerate(measures):
-        y = _observed(result, m)
+        y = observed(result, m)
         for c, name in enumerate(data.curve_names):
             colour = f"C{(j * len(data.curve_names) + c) % 10}"
             sel = data.curve == c
@@ -294,6 +282,8 @@ def plot_comparison(result):
     comp = result.comparison
     fits = comp["fits"]
     data = result.data
+    from ..inference.internal import observed
+
     measures = [m for m in ("perimeter", "area") if m in data.values]
     m = measures[0]
     with rc():
@@ -301,7 +291,7 @@ def plot_comparison(result):
         grid = fig.add_gridspec(2, 1, height_ratios=(3, 1.5))
         top = fig.add_subplot(grid[0])
         bottom = fig.add_subplot(grid[1], sharex=top)
-        y = _observed(result, m)
+        y = observed(result, m)
         top.plot(data.t, y, "o", ms=3.5, color="0.35", label=f"data: {_LABEL[m]}")
         styles = {"constant": ("C0", "--"), "ramp": ("#b2182b", "-")}
         for k, (name, f) in enumerate(fits.items()):

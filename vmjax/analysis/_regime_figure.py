@@ -35,8 +35,6 @@ from ._thresholds import (
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["plot_sweep_diagram", "plot_regime_diagram", "regime_points"]
-
 
 def plot_sweep_diagram(
     table: Any,

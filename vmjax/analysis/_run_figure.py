@@ -8,8 +8,6 @@ import numpy as np
 
 from .._plotting import new_axes
 
-__all__ = ["plot_perimeter"]
-
 _T1_COLOUR = "0.45"
 _COLLAPSE_COLOUR = "C4"
 

@@ -31,8 +31,6 @@ from ._traces_figure import plot_perimeter_traces
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["SweepFigures", "sweep_figures", "prepare_sweep_figures", "PNG_OPTIONS"]
-
 #: Options of the PNG encoder: zlib level 1 instead of 6 saves about 10% of a figure's
 #: `savefig` for files about 8% larger (measured on these figures, `docs/sweep.md`).
 PNG_OPTIONS = {"compress_level": 1}

@@ -23,21 +23,11 @@ from ..theory import (
     regime,
     regime_diagram_data,
 )
-from ..theory._diagram import check_range, check_resolution
-from ..theory._model import Model, takes_model
+from ..theory.internal import Model, check_range, check_resolution, takes_model
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
-
-__all__ = [
-    "REGIME_COLORS",
-    "REGIME_CAPTIONS",
-    "plot_meanfield_energy",
-    "meanfield_energy_figure",
-    "plot_meanfield_regimes",
-    "meanfield_regimes_figure",
-]
 
 #: Shading of the regimes I, II, IIIa, IIIb: warm where the wound stays open, cool where it closes.
 REGIME_COLORS: tuple[str, ...] = ("#f4a582", "#fee08b", "#92c5de", "#d9eef7")

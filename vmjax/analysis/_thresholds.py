@@ -11,10 +11,11 @@ from typing import Any
 import numpy as np
 
 from .._domains import DOMAINS, ArgumentError, DataError
+from .._results import Outcome
 
-#: The outcomes a sweep table may hold (`docs/model.md` section 4), and "failed" for a run that
-#: errored.
-OUTCOMES: tuple[str, ...] = ("closed", "partial", "open", "failed")
+#: The outcomes a sweep table may hold (`vmjax.Outcome`, `docs/model.md` section 4; a sweep's
+#: tissues always have a wound, so never `none`).
+OUTCOMES: tuple[str, ...] = tuple(o.value for o in Outcome if o is not Outcome.none)
 
 #: The default grouping of runs: one threshold curve per (gamma, N_W, T1 on/off).
 GROUP_BY: tuple[str, ...] = ("gamma", "wound_cells", "t1")

@@ -22,8 +22,6 @@ from ._thresholds import (
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["plot_perimeter_traces"]
-
 
 def _match(values: np.ndarray, wanted: Any, name: str) -> np.ndarray:
     """Rows whose value is one of `wanted` (tolerant to grid round-off); raise if one is absent."""

@@ -11,20 +11,6 @@ import math
 import os
 import sys
 
-__all__ = [
-    "add_option_flags",
-    "domain",
-    "flag",
-    "EXIT_FAILED",
-    "EXIT_USAGE",
-    "Parser",
-    "check_writable",
-    "enable_compilation_cache",
-    "finite_float",
-    "positive_int",
-    "set_cpu_devices",
-]
-
 #: Exit status of a run that failed (or of an internal error).
 EXIT_FAILED = 1
 #: Exit status of a usage error: bad flags, values or input files.
@@ -62,7 +48,8 @@ def add_option_flags(p, names, context: str = "simulate", *, suppress: bool = Fa
         fl = flag(name)
         default = dom.default_for(context)
         shown = f"{default:g}" if isinstance(default, float) else default
-        text = dom.why + ("" if default is None else f" (default {shown})")
+        # argparse formats help with %: a literal one (as in "12% to 88%") must be doubled.
+        text = (dom.why + ("" if default is None else f" (default {shown})")).replace("%", "%%")
         if dom.kind == "bool" and name == "t1":
             group = p.add_mutually_exclusive_group()
             group.add_argument("--t1", dest="t1", action="store_const", const=True,
@@ -71,7 +58,7 @@ def add_option_flags(p, names, context: str = "simulate", *, suppress: bool = Fa
                                default=omit, help="switch T1s off")  # fmt: skip
         elif dom.kind == "bool":
             p.add_argument(fl, dest=name, action="store_const", const=True, default=omit,
-                           help=dom.why)  # fmt: skip
+                           help=dom.why.replace("%", "%%"))  # fmt: skip
         elif dom.kind == "choice":
             p.add_argument(fl, dest=name, choices=dom.choices, default=omit, help=text)
         else:
@@ -155,9 +142,13 @@ def check_writable(path):
 def enable_compilation_cache():
     """Persistent XLA cache, so a second CLI run skips most of the compilation.
 
-    In `$VMJAX_CACHE_DIR`, else `$XDG_CACHE_HOME/vmjax/jax` (`~/.cache/vmjax/jax`).
+    In `$VMJAX_CACHE_DIR`, else `$XDG_CACHE_HOME/vmjax/jax` (`~/.cache/vmjax/jax`);
+    `VMJAX_CACHE=0` turns it off (the test suite does, for the commands it runs in-process).
     """
     import jax
+
+    if os.environ.get("VMJAX_CACHE", "1").strip().lower() in ("0", "off", "no", "false"):
+        return
 
     cache = os.environ.get("VMJAX_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "vmjax", "jax"

@@ -10,8 +10,6 @@ import sys
 from ._common import check_writable, domain, enable_compilation_cache, finite_float
 from ._simulate import RAMP_FLAGS, add_network_flags, add_tension_flags, build_tissue
 
-__all__ = ["add_fit_parser", "parse_assignments", "parse_names"]
-
 _MODEL_FLAGS = ("gamma", "p0", "lambda_w", "k", "phi_w", *RAMP_FLAGS)
 # The API's arguments that the command line spells otherwise.
 _FLAGS = {"fit": "params", "t_offset": "t_offset", "max_starts": "max_starts"}
@@ -284,7 +282,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     import vmjax
     from vmjax.inference import load_data
 
-    from .._domains import ArgumentError
+    from .._domains import DOMAINS, ArgumentError
 
     _refuse_inapplicable(args)
     opts = _options(args)
@@ -293,7 +291,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     data = load_data(args.data)  # before any simulation: a bad file fails fast
     tissue = None
     if args.model == "vertex" or args.network != "hex" or args.wound_cells != 1:
-        gamma = 1.429 if args.gamma is None else args.gamma
+        gamma = DOMAINS["gamma"].default if args.gamma is None else args.gamma
         tissue, _ = build_tissue(args, vmjax.Params(gamma, args.p0 or 3.6, 0.0))
         if not tissue.has_wound:
             raise ArgumentError(
@@ -350,16 +348,17 @@ def _print(result, args) -> None:
         print(f"  tau_mu = {tau['value']:.4g}{se} {tau['unit']}")
     for d in result.identifiability.determined if result.identifiability.undetermined else ():
         print(f"  determined: {d['text']}")
-    print(f"  noise {result.noise['model']}, log L {result.log_likelihood:.6g}, "
-          f"AICc {result.aicc if result.aicc is None else round(result.aicc, 3)}, "
+    aicc = "-" if result.aicc is None else f"{result.aicc:.2f}"
+    print(f"  noise {result.noise['model']}, log L {result.log_likelihood:.6g}, AICc {aicc}, "
           f"{result.n_iterations} iterations, {result.n_rerecords} recordings, "
           f"{result.n_starts} starts")  # fmt: skip
     if result.comparison is not None:
         c = result.comparison
         for name, m in c["models"].items():
             mark = "*" if name == c["preferred"] else " "
-            print(f"  {mark} {name:<9} AICc {m['aicc']}, delta {m['delta_aicc']:.3g}, "
-                  f"log L {m['log_likelihood']:.6g}, k {m['n_params']}")  # fmt: skip
+            aicc = "-" if m["aicc"] is None else f"{m['aicc']:.2f}"
+            print(f"  {mark} {name:<9} AICc {aicc}, delta {m['delta_aicc']:.3g}, log L "
+                  f"{m['log_likelihood']:.6g}, k {m['n_params']}: {m['status'][:60]}")  # fmt: skip
         lr = c.get("lr_test")
         if lr:
             print(f"  likelihood ratio {lr['statistic']:.4g} on {lr['dof']} dof: "

@@ -28,8 +28,6 @@ from ._simulate import add_simulate_parser
 from ._sweep import add_sweep_parser
 from ._theory import add_theory_parser
 
-__all__ = ["build_parser", "main"]
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(

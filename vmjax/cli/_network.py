@@ -14,8 +14,6 @@ import sys
 from .._domains import ArgumentError
 from ._common import EXIT_FAILED, EXIT_USAGE, finite_float, positive_int
 
-__all__ = ["add_network_parser"]
-
 
 def add_network_parser(sub) -> None:
     """Add the `network` command (`from-image`, `show`) to an argparse `subparsers` object."""
@@ -298,7 +296,7 @@ def _cmd_from_image(args) -> int:
 def _cmd_show(args) -> int:
     from .._plotting import save
     from ..mesh import ImageError, load_tissue, read_image
-    from ..mesh._image_io import image_size
+    from ..mesh.internal import image_size
 
     for used, name in ((args.image, "image"), (args.labels, "labels")):
         if used and not args.plot:

@@ -12,8 +12,6 @@ from .. import __version__
 from .._plotting import new_axes, save
 from .._util import atomic_json
 
-__all__ = ["write_result", "write_summary"]
-
 
 def write_summary(out, stem: str, summary: dict, draw) -> None:
     """`out/<stem>.json` (the summary) and `out/<stem>.png` (the figure `draw()` returns)."""

@@ -38,7 +38,7 @@ def add_reproduce_parser(sub) -> None:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..reproduce import STUDIES
-    from ..reproduce._folder import check_out
+    from ..reproduce.internal import check_out
 
     # Before JAX starts (`set_cpu_devices`) and before anything is written; `reproduce` checks
     # again for callers of the API.

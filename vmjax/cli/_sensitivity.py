@@ -9,8 +9,6 @@ import sys
 from ._common import check_writable, enable_compilation_cache
 from ._simulate import add_model_flags, add_network_flags, add_run_flags, build_tissue
 
-__all__ = ["add_sensitivity_parser"]
-
 
 def add_sensitivity_parser(sub) -> None:
     """Add the `sensitivity` command to an argparse `subparsers` object."""

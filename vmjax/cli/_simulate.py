@@ -8,19 +8,6 @@ import sys
 from .._domains import RUN_OPTIONS
 from ._common import add_option_flags, check_writable, domain, finite_float, flag
 
-__all__ = [
-    "NETWORK_FLAGS",
-    "RUN_FLAGS",
-    "network_spec",
-    "run_kwargs",
-    "add_simulate_parser",
-    "add_network_flags",
-    "add_model_flags",
-    "add_run_flags",
-    "build_tissue",
-    "params_from_args",
-]
-
 
 def add_simulate_parser(sub) -> None:
     """Add the `simulate` command to an argparse `subparsers` object."""
@@ -74,7 +61,7 @@ def add_network_flags(p, names=NETWORK_FLAGS, suppress: bool = False) -> None:
     for name, arg in names.items():
         dom = DOMAINS[arg]
         fl = flag(arg)
-        text = f"{dom.why} (default {dom.default})"
+        text = f"{dom.why} (default {dom.default})".replace("%", "%%")
         default = omit if suppress else dom.default
         if dom.kind == "choice":
             p.add_argument(fl, dest=name, choices=dom.choices, default=default, help=text)
@@ -145,7 +132,7 @@ def add_tension_flags(p, axes: bool = False) -> None:
             dest=name,
             type=str if axes else domain(fl, name),
             default=omit,
-            help=f"--tension ramp: {DOMAINS[name].why} ({kind})",
+            help=f"--tension ramp: {DOMAINS[name].why} ({kind})".replace("%", "%%"),
         )
     p.add_argument(
         "--lambda-knots",

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from .._domains import DOMAINS, RUN_OPTIONS
-from ..reproduce._studies import PRESETS
+from ..reproduce import PRESETS
 from ._common import (
     add_option_flags,
     check_writable,
@@ -30,8 +30,6 @@ from ._simulate import (
     add_tension_flags,
     parse_knots,
 )
-
-__all__ = ["add_sweep_parser", "parse_values", "PRESETS"]
 
 #: The network settings: `vmjax.sweeps.NetworkSpec`'s fields, by their argument names in
 #: `vmjax._domains.DOMAINS` (the one definition of their domain, default and doc).

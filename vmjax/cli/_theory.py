@@ -91,7 +91,7 @@ def _model(args: argparse.Namespace, *, n_wound: bool = True) -> dict[str, Any]:
     """The model keyword arguments of the theory functions, from the parsed options; an option
     not given takes the theory's default (`vmjax.theory`'s one table of them)."""
     from .. import theory
-    from ..theory._model import make_model
+    from ..theory.internal import make_model
 
     if args.rho is not None:
         rho = args.rho

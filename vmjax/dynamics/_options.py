@@ -29,19 +29,6 @@ from .._domains import (
     check,
 )
 
-__all__ = [
-    "L_MIN_REFERENCE",
-    "L_NEW_REFERENCE",
-    "REFERENCE",
-    "RUN_OPTIONS",
-    "RunOptions",
-    "default_solver",
-    "default_tolerances",
-    "make_solver",
-    "run_option_defaults",
-    "with_run_options",
-]
-
 #: The reference implementation's protocol (`docs/model.md` section 7) as `simulate` keyword
 #: arguments (read-only); the 2.5 tau_mu relaxation before wounding is applied by
 #: `vmjax.relax` / the CLI's `--preset reference`.

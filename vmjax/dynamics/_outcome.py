@@ -16,17 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._results import OK, OUTCOMES, RESULTS, Outcome, failure_status
-from ..topology import TopologyError, remodel
-
-__all__ = [
-    "OutcomeState",
-    "after_segment",
-    "check_folds",
-    "final_outcome",
-    "OUTCOMES",
-    "Outcome",
-]
+from .._results import OK, RESULTS, Outcome, failure_status
+from ..topology import TopologyError
+from ..topology.internal import remodel
 
 
 @dataclass
@@ -61,10 +53,9 @@ class OutcomeState:
         if self.open_from > 0 and self.armed_level is None:
             self.armed_level, self.open_level = self.open_level, np.inf
 
-    @property
-    def ok(self) -> bool:
-        """Nothing went wrong (or was noted) in the run."""
-        return bool(self.result == RESULTS.successful)
+    # Whether `result` is successful, kept with it (comparing `RESULTS` items runs JAX
+    # operations: ~0.5 ms on the host, and the sweeps ask after every member's round).
+    ok: bool = True
 
     @property
     def status(self) -> str:
@@ -75,11 +66,13 @@ class OutcomeState:
         """Mark the run failed with the message of `result` (a `vmjax.RESULTS` item)."""
         self.outcome = Outcome.failed
         self.result, self.detail = _item(result), detail
+        self.ok = bool(self.result == RESULTS.successful)
 
     def note(self, result, detail: str | None = None) -> None:
         """Record a failure the run goes on through (the first one noted is kept)."""
         if self.ok:
             self.result, self.detail = _item(result), detail
+            self.ok = bool(self.result == RESULTS.successful)
 
     def gate(self, t_max: float) -> float:
         """The end of the next segment: `t_max`, or the time the open stop is armed."""

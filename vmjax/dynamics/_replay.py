@@ -14,11 +14,11 @@ from jaxtyping import Array, Float
 from .._domains import ArgumentError, check
 from .._results import Outcome
 from ..physics import Params
-from ..topology import TOPOLOGY_FIELDS, Topology, t1_positions, wound_cycle
+from ..physics.internal import topology_change
+from ..topology import Topology
+from ..topology.internal import topology_fields, wound_cycle
 from ._result import SimResult
 from ._segment import observables, vector_field
-
-__all__ = ["replay", "ReplayResult", "ReplayWarning"]
 
 
 class ReplayWarning(UserWarning):
@@ -172,15 +172,7 @@ def _replay_scan(static: _Static, plan, params, y0, ts, t_end, end_op):
         inside = jnp.where(seg["first"], ts >= t0, ts > t0) & (ts <= t1)
         out = jnp.where(inside[:, None], obs, out)
         # The topology change at the end of the segment (kind 0: none, 1: T1, 2: collapse).
-        u, v, w = seg["verts"][0], seg["verts"][1], seg["verts"][2]
-        pu, pv = t1_positions(y[:, u], y[:, v], seg["l_new"])
-        is_t1 = seg["kind"] == 1
-        y = y.at[:, u].set(jnp.where(is_t1, pu, y[:, u]))
-        y = y.at[:, v].set(jnp.where(is_t1, pv, y[:, v]))
-        c = (y[:, u] + y[:, v] + y[:, w]) / 3.0
-        is_c = seg["kind"] == 2
-        for i in (u, v, w):
-            y = y.at[:, i].set(jnp.where(is_c, c, y[:, i]))
+        y = topology_change(y, seg["kind"], seg["verts"], seg["l_new"], topo)
         last = observables(t1, y, args)
         return (y, out), last
 
@@ -227,9 +219,8 @@ def _plan(result: SimResult) -> dict:
         if r["topology"] is None:
             r["topology"] = rows[i - 1]["topology"]
     # The wound's capacity may have grown during the run: every row at the final one.
-    topology = {
-        k: np.stack([r["topology"][k] for r in rows]) for k in TOPOLOGY_FIELDS if k != "wound"
-    }
+    fields = topology_fields(rows[0]["topology"])
+    topology = {k: np.stack([r["topology"][k] for r in rows]) for k in fields if k != "wound"}
     topology["wound"] = np.stack([wound_cycle(r["wound"], w_cap) for r in rows])
     return dict(
         t0=np.array([r["t0"] for r in rows]),

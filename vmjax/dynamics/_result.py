@@ -11,8 +11,6 @@ import numpy as np
 from ..mesh import Tissue
 from ..physics import Params
 
-__all__ = ["SimResult", "ScheduleEntry"]
-
 
 @dataclass(frozen=True)
 class ScheduleEntry:

@@ -13,19 +13,16 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from .._results import RESULTS
-from ..physics import (
-    Params,
+from ..physics import Params, energy_xy, star_margin, wound_measures
+from ..physics.internal import (
     batched_forces,
     batched_star_margin,
-    energy_xy,
+    edge_shift,
+    edge_vectors,
     min_edge_length2,
-    star_margin,
-    wound_measures,
 )
 from ..topology import Topology
 from ._watch import WatchedEuler
-
-__all__ = ["vector_field", "SegmentConfig", "segment_impl", "segment", "observables"]
 
 
 def vector_field(t, y, args):
@@ -64,8 +61,8 @@ class SegmentConfig(eqx.Module):
     n_snapshots: int
     # Stop when a face's star margin reaches zero (the host then checks it for a fold).
     watch_folds: bool = True
-    # Forces through `vmjax.physics.batched_forces` (fast under `vmap`; used by `sweep`), and
-    # whether to save the energy (a full energy evaluation per saved point).
+    # Forces through `vmjax.physics.internal.batched_forces` (fast under `vmap`; used by
+    # `sweep`), and whether to save the energy (a full energy evaluation per saved point).
     batched: bool = False
     save_energy: bool = True
 
@@ -149,10 +146,10 @@ def _stop_conditions(cfg: SegmentConfig, close_level, open_level, m_scale, l_min
             out += [(m - close_level) / m_scale, (open_level - m) / m_scale]
         if cfg.use_t1:
             if cfg.batched:
-                l2min = min_edge_length2(y, args[0].edges, args[0].t1_ok)
+                topo = args[0]
+                l2min = min_edge_length2(y, topo.edges, topo.t1_ok, edge_shift(topo))
             else:
-                e = args[0].edges
-                d = y[:, e[:, 1]] - y[:, e[:, 0]]
+                d = edge_vectors(y, args[0])
                 l2min = jnp.min(jnp.where(args[0].t1_ok, d[0] * d[0] + d[1] * d[1], jnp.inf))
             out.append((l2min - l_min * l_min) / (l_min * l_min))
         if cfg.watch_folds:

@@ -12,16 +12,16 @@ from .._domains import DOMAINS, ArgumentError, check, check_params, warn_if_long
 from .._results import RESULTS, Outcome, SimulationError
 from .._util import progress_bar
 from ..mesh import MalformedNetworkError, Tissue
-from ..physics import Params, check_per_cell, energy, tension_settled
-from ..topology import Network, Topology, TopologyError, polygon_problem, remodel
+from ..physics import Params, check_per_cell, energy
+from ..physics.internal import tension_settled
+from ..topology import Network, Topology, TopologyError
+from ..topology.internal import polygon_problem, remodel
 from ._options import RunOptions, with_run_options
 from ._outcome import OutcomeState, after_segment, check_folds, final_outcome
 from ._result import ScheduleEntry, SimResult
 from ._segment import SegmentConfig, segment
 from ._stiffness import stiffness_bounds, stiffness_check
 from ._watch import MAX_REFINEMENTS, WatchedEuler, refined, watch_exceeded
-
-__all__ = ["simulate", "relax"]
 
 
 @with_run_options("simulate")
@@ -313,7 +313,7 @@ class _Run:
         if not self.opts.watch_folds or not self.net.unwatched:
             return
         for f in sorted(self.net.unwatched):
-            problem = polygon_problem(x[self.net.faces[f]])
+            problem = polygon_problem(self.net.outline(x, f, local=True))
             if problem is not None and self.st.ok:
                 detail = f"({self.net.face_name(f)} {problem} at t = {t:.6g})"
                 if self.opts.invalid_tissue == "fail":

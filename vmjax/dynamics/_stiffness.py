@@ -29,17 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..mesh import Tissue
-from ..physics import PARAMETERS, face_geometry, tension_bound
+from ..mesh import Tissue, minimum_image
+from ..physics import PARAMETERS, face_geometry
+from ..physics.internal import tension_bound
 from ..topology import Topology, tissue_topology
-
-__all__ = [
-    "StiffnessBounds",
-    "stiffness_bounds",
-    "stiffness_check",
-    "EULER_LIMIT",
-    "ADAPTIVE_STEP",
-]
 
 #: Explicit Euler is stable while dt * mu_max <= 2.
 EULER_LIMIT = 2.0
@@ -62,16 +55,20 @@ class StiffnessBounds:
         nxt = flat[start + (pos + 1) % np.repeat(sizes, sizes)]
         prv = flat[start + (pos - 1) % np.repeat(sizes, sizes)]
         a0 = tissue.A0
-        d = x[nxt] - x[flat]
+        # Edge vectors as minimum images in a periodic tissue (unchanged with a fixed ring).
+        box = tissue.box
+        d = minimum_image(x[nxt] - x[flat], box)
         lengths = np.linalg.norm(d, axis=1)
-        area = 0.5 * np.bincount(cell, x[flat, 0] * x[nxt, 1] - x[nxt, 0] * x[flat, 1])
+        if box is None:
+            area = 0.5 * np.bincount(cell, x[flat, 0] * x[nxt, 1] - x[nxt, 0] * x[flat, 1])
+        else:
+            area = tissue.cell_areas()
         # |grad A|^2 = sum_v |x_(v+1) - x_(v-1)|^2 / 4; |grad P|^2 = sum_v |t_(v-1) - t_v|^2;
         # |Hess A| <= 1 (shoelace), |Hess P| <= 4 / l_min (two edges per vertex, 2/l each).
-        grad_a = 0.25 * np.bincount(cell, np.sum((x[nxt] - x[prv]) ** 2, axis=1))
+        grad_a = 0.25 * np.bincount(cell, np.sum(minimum_image(x[nxt] - x[prv], box) ** 2, axis=1))
         t = d / np.maximum(lengths, 1e-300)[:, None]
-        t_prev = (x[flat] - x[prv]) / np.maximum(np.linalg.norm(x[flat] - x[prv], axis=1), 1e-300)[
-            :, None
-        ]
+        d_prev = minimum_image(x[flat] - x[prv], box)
+        t_prev = d_prev / np.maximum(np.linalg.norm(d_prev, axis=1), 1e-300)[:, None]
         grad_p = np.bincount(cell, np.sum((t_prev - t) ** 2, axis=1))
         l_min = np.full(tissue.n_cells, np.inf)
         np.minimum.at(l_min, cell, lengths)
@@ -88,7 +85,7 @@ class StiffnessBounds:
         self.on_wound = np.zeros(tissue.n_vertices, dtype=bool)
         if tissue.has_wound:
             w = x[list(tissue.wound)]
-            lw = np.linalg.norm(np.roll(w, -1, axis=0) - w, axis=1)
+            lw = np.linalg.norm(minimum_image(np.roll(w, -1, axis=0) - w, box), axis=1)
             self.omega = 4.0 / (max(lw.min(), 1e-12) * np.sqrt(np.mean(tissue.A0)))
             self.on_wound[list(tissue.wound)] = True
         mobile = ~np.asarray(tissue.fixed)

@@ -29,15 +29,6 @@ from typing import ClassVar
 import diffrax
 import jax.numpy as jnp
 
-__all__ = [
-    "MAX_REFINEMENTS",
-    "WATCH_TOL",
-    "WatchedEuler",
-    "refined",
-    "step_error",
-    "watch_exceeded",
-]
-
 #: A step's local error estimate may reach this many `l_min` (the T1 threshold).
 WATCH_TOL = 1.0
 #: Halvings of the step before a run that is still too coarse is flagged instead.

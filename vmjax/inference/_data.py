@@ -18,8 +18,6 @@ import numpy as np
 
 from .._domains import ArgumentError, DataError
 
-__all__ = ["FitData", "load_data", "curve_starts", "row_location", "MEASURES", "MAGNITUDE"]
-
 #: The wound measures a curve may hold.
 MEASURES = ("perimeter", "area")
 #: The largest magnitude of a value (and the smallest sigma): beyond it the squares of the

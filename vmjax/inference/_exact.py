@@ -23,18 +23,17 @@ from jaxtyping import Array, Bool, Float, Int
 from .._domains import ArgumentError
 from ..dynamics import vector_field
 from ..physics import AbstractTension, Params, check_per_cell, wound_measures
-from ..topology import TOPOLOGY_FIELDS, Topology, t1_positions
+from ..physics.internal import edge_vectors, pair_vector, topology_change
+from ..topology import Topology
+from ..topology.internal import topology_fields
 from ._schedule import (
     CLOSE,
-    COLLAPSE_OP,
     INSTANT,
     OPEN,
     SEGMENT,
     T1_OP,
     RecordedRun,
 )
-
-__all__ = ["exact_replay", "ExactReplay", "INVALID", "margins"]
 
 
 class INVALID:
@@ -55,6 +54,8 @@ class INVALID:
       schedule: before a row recorded before it, after a row recorded after it, beyond `t_max`
       where the recorded run armed it (or the reverse), or the wound is no longer above the
       opening level there where the recorded run opened then.
+    - `BEYOND`: a sample time is after the end of a run that ended at `t_max` (neither closed
+      nor open): the recording says nothing of it (re-record with a later `t_max`).
     """
 
     MISSED = 1
@@ -64,12 +65,13 @@ class INVALID:
     NO_JUMP_CLOSURE = 16
     SOLVER = 32
     GATE = 64
+    BEYOND = 128
 
     @classmethod
     def describe(cls, reason: int) -> list[str]:
         """The names of the bits set in `reason` (host-side)."""
         names = ("MISSED", "UNSCHEDULED", "PENDING", "NOT_BELOW", "NO_JUMP_CLOSURE", "SOLVER",
-                 "GATE")  # fmt: skip
+                 "GATE", "BEYOND")  # fmt: skip
         return [n for n in names if int(reason) & getattr(cls, n)]
 
 
@@ -118,8 +120,7 @@ def margins(y, topo: Topology, levels, watch, l_min, k_measure: int, use_t1: boo
     m = wound_measures(y, topo)[k_measure]
     close = jnp.where(watch[CLOSE], (m - close_level) / m_scale, jnp.inf)
     opened = jnp.where(watch[OPEN], (open_level - m) / m_scale, jnp.inf)
-    e = topo.edges
-    d = y[:, e[:, 1]] - y[:, e[:, 0]]
+    d = edge_vectors(y, topo)
     l2 = d[0] * d[0] + d[1] * d[1]
     lmin2 = l_min * l_min
     ok = topo.t1_ok if use_t1 else jnp.zeros_like(topo.t1_ok)
@@ -163,7 +164,9 @@ def exact_replay(
     - `params`: a `vmjax.Params` (scalars or one value per cell; may be traced; default: the
       recorded ones).
     - `ts`: non-decreasing `(n,)` times at which to sample the wound area and perimeter
-      (default `[t_max]`); a new length compiles anew.
+      (default `[t_max]`); a new length compiles anew. After a closure (or opening) the
+      samples hold the value at the end; after `t_max` of a run that ended there, the
+      replay is not valid (`BEYOND`).
     - `vertices`: initial `(V, 2)` positions (default: the recorded ones; may be traced).
     - `mode`: `"forward"` or `"reverse"`, the autodiff mode the replay will be differentiated
       in (static).
@@ -284,8 +287,8 @@ def _skip_segment(ctx: _Context, y, t):
     return obs, y, t, jnp.array(False), jnp.array(True)
 
 
-def _edge_l2(y, a, b):
-    d = y[:, b] - y[:, a]
+def _edge_l2(y, a, b, topo):
+    d = pair_vector(y, a, b, topo)
     return d[0] * d[0] + d[1] * d[1]
 
 
@@ -313,9 +316,9 @@ def _validity_bits(ctx: _Context, row, topo, y_end, flags):
     u, v, w = row["verts"][0], row["verts"][1], row["verts"][2]
     l2_op = jnp.where(
         row["op"] == T1_OP,
-        _edge_l2(y_end, u, v),
-        jnp.minimum(jnp.minimum(_edge_l2(y_end, u, v), _edge_l2(y_end, v, w)),
-                    _edge_l2(y_end, w, u)),
+        _edge_l2(y_end, u, v, topo),
+        jnp.minimum(jnp.minimum(_edge_l2(y_end, u, v, topo), _edge_l2(y_end, v, w, topo)),
+                    _edge_l2(y_end, w, u, topo)),
     )  # fmt: skip
     l_min2 = ctx.rec.l_min * ctx.rec.l_min
     below = (l2_op - l_min2) / l_min2 <= 2 * _HIT_TOL
@@ -324,21 +327,12 @@ def _validity_bits(ctx: _Context, row, topo, y_end, flags):
     return bits, solved
 
 
-def _apply_op(row, y_end):
+def _apply_op(row, y_end, topo):
     """The topology change at the end of a row, on the positions (the maps of `simulate`: a
-    T1's new edge of length `l_new` about the old one's midpoint, a collapse to the centroid).
+    T1's new edge of length `l_new` about the old one's midpoint, a collapse to the centroid;
+    `vmjax.physics.topology_change`).
     """
-    u, v, w = row["verts"][0], row["verts"][1], row["verts"][2]
-    op = row["op"]
-    pu, pv = t1_positions(y_end[:, u], y_end[:, v], row["l_new"])
-    is_t1 = op == T1_OP
-    y_new = y_end.at[:, u].set(jnp.where(is_t1, pu, y_end[:, u]))
-    y_new = y_new.at[:, v].set(jnp.where(is_t1, pv, y_new[:, v]))
-    c = (y_new[:, u] + y_new[:, v] + y_new[:, w]) / 3.0
-    is_c = op == COLLAPSE_OP
-    for i in (u, v, w):
-        y_new = y_new.at[:, i].set(jnp.where(is_c, c, y_new[:, i]))
-    return y_new
+    return topology_change(y_end, row["op"], row["verts"], row["l_new"], topo)
 
 
 def _gate_bits(ctx: _Context, row, t):
@@ -387,7 +381,7 @@ def _row(ctx: _Context, carry: _Carry, row):
     t_close = jnp.where(row["closes"] & done & (bits == 0), t_end, carry.t_close)
     event_time = jnp.where(done | (run & solved & ~row["expect_event"]), t_end, jnp.nan)
     new = _Carry(
-        _apply_op(row, y_end), t_end, out, carry.started | run, t_close, carry.reason | bits
+        _apply_op(row, y_end, topo), t_end, out, carry.started | run, t_close, carry.reason | bits
     )
     return new, (event_time, bits)
 
@@ -414,6 +408,14 @@ def _finish(ctx: _Context, topo0, carry: _Carry, event_times, row_bits) -> Exact
         row_bits[last] | jnp.where(bad_jump, INVALID.NO_JUMP_CLOSURE, 0)
     )
     reason = reason | jnp.where(bad_jump, INVALID.NO_JUMP_CLOSURE, 0)
+    # A run that ended at t_max (not closed, not open) says nothing of later times.
+    ended = (
+        rec.closes[last] | rec.gate_opens[last] | (rec.target[last, OPEN] & rec.expect_event[last])
+    )
+    beyond = ~ended & jnp.any(ts > t_final + 1e-9 * (1.0 + jnp.abs(t_final)))
+    beyond = beyond & (reason == 0)
+    row_bits = row_bits.at[last].set(row_bits[last] | jnp.where(beyond, INVALID.BEYOND, 0))
+    reason = reason | jnp.where(beyond, INVALID.BEYOND, 0)
     failed = jnp.argmax(row_bits != 0)
     failed_row = jnp.where(reason == 0, -1, failed).astype(jnp.int32)
     return ExactReplay(
@@ -454,7 +456,7 @@ def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> Exact
         t_gate=_settled(params.lambda_w, dtype),
     )
     xs = dict(
-        topology={k: getattr(rec.topology, k) for k in TOPOLOGY_FIELDS},
+        topology={k: getattr(rec.topology, k) for k in topology_fields(rec.topology)},
         kind=rec.kind,
         target=rec.target,
         expect_event=rec.expect_event,

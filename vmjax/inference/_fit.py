@@ -56,8 +56,6 @@ from ._starts import (
     with_offsets,
 )
 
-__all__ = ["fit", "FitResult", "Setup"]
-
 # The data's largest value may be this many times the model's initial wound perimeter (its
 # square for areas) at most, or its inverse at least: beyond, the data are in another unit.
 _SCALE_RATIO = 100.0

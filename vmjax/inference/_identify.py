@@ -17,8 +17,6 @@ from typing import Any
 import equinox as eqx
 import numpy as np
 
-__all__ = ["Identifiability", "identifiability"]
-
 
 class Identifiability(eqx.Module):
     """The identifiability report of a fit (`FitResult.identifiability`).

@@ -16,8 +16,6 @@ import math
 
 import numpy as np
 
-__all__ = ["log_likelihood", "n_estimated", "criteria", "delta_chi2", "comparison", "CHI2_95"]
-
 #: The 95% quantile of chi^2 with one degree of freedom: a profile's interval is where the
 #: likelihood ratio stays below it.
 CHI2_95 = 3.841458820694124

@@ -28,37 +28,6 @@ from ..physics import Params, Ramp
 from ._exact import INVALID, exact_replay
 from ._schedule import record
 
-__all__ = [
-    "FIT_PARAMETERS",
-    "RAMP_PARAMETERS",
-    "PER_CURVE",
-    "TENSIONS",
-    "DEFAULT_FIT",
-    "offset_index",
-    "scale_index",
-    "tension_of",
-    "row_offsets",
-    "predict",
-    "weighted",
-    "PARAMETER_DEFAULTS",
-    "POSITIVE",
-    "OUTSIDE",
-    "WHY",
-    "Problem",
-    "Model",
-    "FixedCoordinate",
-    "residual_fn",
-    "natural",
-    "free",
-    "model_params",
-    "model_times",
-    "meanfield_perimeter",
-    "residuals",
-    "residuals_and_jacobian",
-    "on_host",
-    "why_text",
-]
-
 #: Every parameter a fit may free, in the order of the parameter vector: the model's, the mean
 #: field's friction, the data's time scale and offset, and a ramped wound tension's four
 #: (`vmjax.Ramp`; `lambda_w` is the constant tension).
@@ -380,12 +349,16 @@ class Model:
         self.costs = {}
 
     def t_max(self, theta) -> float:
-        """The simulations' end: past the last observation (in model time), by half."""
+        """The simulations' end: just past the last observation (in model time, by 5%). What
+        comes after the data does not enter the residuals, and simulating it costs (T1s, a
+        fold past the data would fail the evaluation); where the solver moves the data's
+        model times past it, the replay says so (`INVALID.BEYOND`) and the run is recorded
+        again."""
         theta = np.asarray(theta, dtype=np.float64)
         t = np.asarray(self.prob.t)
         offsets = np.asarray(row_offsets(theta, self.prob))
         t_model = float(np.max(np.asarray(model_times(theta, t, offsets))))
-        return float(f"{max(1.5 * t_model, 0.5):.3g}")
+        return float(f"{max(1.05 * t_model, 0.05):.4g}")
 
     def simulate(self, theta, t_max=None, **extra):
         """`simulate` of the fit's tissue at natural parameters `theta` (on the host CPU), to

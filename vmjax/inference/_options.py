@@ -30,23 +30,6 @@ import equinox as eqx
 from .._domains import DOMAINS, ArgumentError, Domain
 from ._model import DEFAULT_FIT, FIT_PARAMETERS, PER_CURVE, RAMP_PARAMETERS, TENSIONS
 
-__all__ = [
-    "FitOptions",
-    "ModelOptions",
-    "DataOptions",
-    "NoiseOptions",
-    "StartOptions",
-    "SolverOptions",
-    "ProfileOptions",
-    "OPTION_GROUPS",
-    "NOISE_MODELS",
-    "TIME_UNITS",
-    "MAX_OBSERVATIONS",
-    "option_table",
-    "options_doc",
-    "options_markdown",
-]
-
 #: The time units a data file may be in (`time_unit`): seconds, minutes, hours.
 TIME_UNITS = DOMAINS["time_unit"].choices
 #: The noise models (`noise`): a common absolute sigma, or sigma proportional to the value.

@@ -23,8 +23,6 @@ from ._likelihood import CHI2_95, delta_chi2
 from ._model import FixedCoordinate
 from ._solver import SteppedLM
 
-__all__ = ["profile_likelihood"]
-
 
 def _inside(name: str, x: float, prob, i: int, positive: bool, allow_unphysical: bool) -> bool:
     """Whether `x` is a value the fit may take: within the given bounds, positive where

@@ -19,8 +19,6 @@ import numpy as np
 from .._domains import DOMAINS, ArgumentError
 from ._model import POSITIVE
 
-__all__ = ["data_noise", "misfit", "bound_problems"]
-
 # The noise estimate's floor, relative to the data's RMS: a model within 1e-4 of the data is a
 # good fit whatever their noise (noise-free synthetic curves, rounded values).
 _NOISE_FLOOR = 1e-4

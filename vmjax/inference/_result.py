@@ -36,8 +36,6 @@ from ._profile import default_se, profile_likelihood
 from ._quality import bound_problems, data_noise, misfit
 from ._solver import Solve
 
-__all__ = ["FitResult", "FitContext", "model_series", "result", "CURVE_POINTS"]
-
 #: Points of the fitted curve drawn over the data (`FitResult.curve`), per curve.
 CURVE_POINTS = 200
 _N = len(FIT_PARAMETERS)
@@ -231,20 +229,24 @@ def _comparison_json(c: dict | None):
     return {k: v for k, v in c.items() if k != "fits"}
 
 
+def observed(res: FitResult, measure: str) -> np.ndarray:
+    """The observations of `measure` in the data's row order, normalised by each curve's first
+    value if the fit normalised them."""
+    data = res.data
+    y = np.asarray(data.values[measure], dtype=np.float64)
+    if res.settings.get("normalise"):
+        first = np.empty(data.n)
+        for c in range(len(data.curve_names)):
+            sel = data.curve == c
+            first[sel] = y[sel][np.argmin(data.t[sel])]
+        y = y / first
+    return y
+
+
 def _observed(res: FitResult) -> np.ndarray:
     """The observations `(n, k)` in the data's row order, normalised as the fit did."""
-    data = res.data
-    cols = []
-    for m in (m for m in ("perimeter", "area") if m in data.values):
-        y = np.asarray(data.values[m], dtype=np.float64)
-        if res.settings.get("normalise"):
-            first = np.empty(data.n)
-            for c in range(len(data.curve_names)):
-                sel = data.curve == c
-                first[sel] = y[sel][np.argmin(data.t[sel])]
-            y = y / first
-        cols.append(y)
-    return np.stack(cols, axis=-1)
+    measures = [m for m in ("perimeter", "area") if m in res.data.values]
+    return np.stack([observed(res, m) for m in measures], axis=-1)
 
 
 def _bucket(n: int) -> int:

@@ -23,21 +23,11 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from .._domains import ArgumentError
-from ..dynamics import SimResult, default_tolerances, make_solver
-from ..physics import tension_settled
-from ..topology import TOPOLOGY_FIELDS, Topology, wound_cycle
-
-__all__ = [
-    "RecordedRun",
-    "record",
-    "bucket",
-    "PAD",
-    "SEGMENT",
-    "INSTANT",
-    "NO_OP",
-    "T1_OP",
-    "COLLAPSE_OP",
-]
+from ..dynamics import SimResult, default_tolerances
+from ..dynamics.internal import make_solver
+from ..physics.internal import tension_settled
+from ..topology import Topology
+from ..topology.internal import topology_fields, wound_cycle
 
 # Row kinds: padding (nothing happens), an integration segment that ends at its event (or at
 # t_max), a topology change at the time the previous row ended (no integration).
@@ -195,7 +185,7 @@ def record(
     rows = rows + [pad] * (cap - n_rows)
     topo = {
         k: np.stack([np.asarray(r["topology"][k]) for r in rows])
-        for k in TOPOLOGY_FIELDS
+        for k in topology_fields(rows[0]["topology"])
         if k != "wound"
     }
     # The wound's capacity may have grown during the run: every row at the final one.

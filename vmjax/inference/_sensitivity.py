@@ -21,17 +21,15 @@ from .._domains import ArgumentError, check, check_params
 from .._results import SimulationError
 from ..dynamics import simulate
 from ..mesh import Tissue
-from ..physics import AbstractTension, Params, Ramp
+from ..physics import PARAMETERS, AbstractTension, Params, Ramp
 from ._exact import INVALID, exact_replay
 from ._schedule import record
 
-__all__ = ["sensitivity", "Sensitivity", "SENSITIVITY_PARAMETERS"]
-
 #: The parameters a sensitivity may be taken with respect to (scalars): the model's, the
 #: constant tension `lambda_w`, or a ramp's (`vmjax.Ramp`) four.
-SENSITIVITY_PARAMETERS = ("gamma", "p0", "lambda_w", "k", "lambda_0", "lambda_1", "t_on", "t_ramp")
 _RAMP = Ramp.parameters()
 _MODEL = ("gamma", "p0", "k")
+SENSITIVITY_PARAMETERS = (*PARAMETERS, *_RAMP)
 
 
 class Sensitivity(eqx.Module):

@@ -20,13 +20,12 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ._model import Model, residual_fn
-
-__all__ = ["Solve", "SteppedLM", "FTOL", "STALL"]
+from ._model import OUTSIDE, Model, residual_fn
 
 # A solve stops when STALL accepted steps together lowered its cost by less than FTOL times the
-# residuals' variance: the estimates are then within ~1% of a standard error of where more steps
-# would take them.
+# residuals' variance, or 3 STALL steps (accepted or rejected) did not lower it by more than
+# that: the estimates are then within ~1% of a standard error of where more steps would take
+# them.
 FTOL = 1e-4
 STALL = 5
 
@@ -101,6 +100,31 @@ def _engine(n_residuals: int, n_params: int) -> _Engine:
     return _Engine(slot, solver, fn, step, terminate)
 
 
+#: The largest step of a trial point from the last accepted one, in the fitted coordinates
+#: (logarithms for the positive parameters: a factor e; tau_mu for t_on).
+MAX_STEP = 1.0
+
+
+class _Capped:
+    """The model as the solver's loop sees it: a trial point more than `MAX_STEP` from the last
+    accepted point is rejected without evaluating the model (its residuals `OUTSIDE`), so that
+    Levenberg-Marquardt shrinks its step instead of simulating far along a shallow valley, where
+    the model is costly or fails (a trust region on the step). Not a failure of the model."""
+
+    def __init__(self, model):
+        self.model, self.anchor = model, None
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def evaluate(self, u):
+        u = np.asarray(u, dtype=np.float64)
+        if self.anchor is not None and np.max(np.abs(u - self.anchor)) > MAX_STEP:
+            n, p = self.model.n_residuals, self.model.n_params
+            return np.full(n, OUTSIDE), np.zeros((n, p)), False
+        return self.model.evaluate(u)
+
+
 class SteppedLM:
     """Levenberg-Marquardt solves over a `Model`'s residuals (which for the vertex model are
     those of `simulate` itself, evaluated through the exact replay of a recording).
@@ -116,24 +140,34 @@ class SteppedLM:
         self._step, self._terminate = engine.step, engine.terminate
         self._engine = engine
 
-    def _loop(self, u, state, done, result, costs, failed) -> tuple:
+    def _loop(self, u, state, done, result, costs, failed, capped) -> tuple:
         """Steps until optimistix's test, a stall or `max_iterations`; `costs` and `failed`
         (the cost at each accepted point, the failed evaluations up to it) grow in place."""
         model = self.model
         # cost * 2 / (n - p) is the residuals' variance s^2: a decrease below FTOL s^2 moves
         # the estimates by ~sqrt(FTOL) of a standard error.
         stall = FTOL * 2 / max(model.n_residuals - model.n_params, 1)
-        n, stalled = 0, False
+        n, stalled, since, best = 0, False, 0, costs[-1]
         while not bool(done) and n < self.max_iterations:
             u_prev = np.asarray(u)
             u, state, _ = self._step(y=u, state=state)
             done, result = self._terminate(y=u, state=state)
             n += 1
+            since += 1
             if np.array_equal(np.asarray(u), u_prev):  # rejected: the damping grows
+                if since >= 3 * STALL:  # a valley: steps alternately rejected and tiny
+                    stalled = True
+                    break
                 continue
+            capped.anchor = np.asarray(u)
             costs.append(model.costs.get(np.asarray(u).tobytes(), costs[-1]))
             failed.append(len(model.failures_seen))
+            if best - costs[-1] > stall * costs[-1]:
+                since, best = 0, costs[-1]
             if len(costs) > STALL and costs[-1 - STALL] - costs[-1] <= stall * costs[-1]:
+                stalled = True
+                break
+            if since >= 3 * STALL:
                 stalled = True
                 break
         return u, done, result, stalled, n, len(costs) - 1
@@ -167,7 +201,8 @@ class SteppedLM:
         than `FTOL` of the residuals' variance; `max_iterations` steps. A start where the model
         cannot be evaluated, or that it does not respond to, ends at once (`start_failed`)."""
         model = self.model
-        self._engine.slot.model = model  # the compiled loop calls back into this model
+        capped = _Capped(model)
+        self._engine.slot.model = capped  # the compiled loop calls back into this model
         theta = np.asarray(theta0, dtype=np.float64)
         u = jnp.asarray(model.to_u(theta))
         model.start(keep_recording)
@@ -182,7 +217,9 @@ class SteppedLM:
         done, result = self._terminate(y=u, state=state)
         costs = [0.5 * float(np.sum(r0**2))]  # of the accepted points
         failed = [len(model.failures_seen)]  # failed evaluations up to each accepted point
-        u, done, result, stalled, n, moved = self._loop(u, state, done, result, costs, failed)
+        capped.anchor = np.asarray(u)
+        u, done, result, stalled, n, moved = self._loop(u, state, done, result, costs, failed,
+                                                        capped)  # fmt: skip
         u = np.asarray(u)
         r, jac, ok = model.evaluate(u)
         blocked = self._blocked(failed, r, jac)

@@ -24,8 +24,6 @@ import numpy as np
 
 from ._model import FIT_PARAMETERS, POSITIVE, offset_index, scale_index
 
-__all__ = ["Shape", "START_BOX", "curve_shape", "match_time", "design", "pulled", "box"]
-
 #: The ranges the design draws starts from (natural units; intersected with the bounds). The
 #: times are multiples of the data-driven ones: `time_scale` of its value, `t_on` and `t_ramp`
 #: of the model time of the data's half-closure.

@@ -1,8 +1,12 @@
 """Meshes: the `Tissue` network (host, numpy), its generators, wounding, invariants, files, drawing.
 
-- `Tissue` (vertices, counter-clockwise cells, the wound, fixed vertices, preferred areas) with
-  `validate()`, `save` / `load_tissue` and `to_dict` / `from_dict`; `MalformedNetworkError`;
-- generators: `hexagonal_tissue`, `voronoi_tissue`; `make_wound` removes a compact cluster;
+- `Tissue` (vertices, counter-clockwise cells, the wound, fixed vertices, preferred areas, a
+  periodic `box` or none) with `validate()`, `save` / `load_tissue` and `to_dict` /
+  `from_dict`; `MalformedNetworkError`;
+- generators: `hexagonal_tissue`, `voronoi_tissue` (with a fixed outer ring, or `periodic`);
+  `make_wound` removes a compact cluster;
+- periodic boxes (`docs/periodic.md`): `minimum_image`, `wrap`, `unwrap`, `image_offsets`,
+  `shift_origin`;
 - `plot_tissue` draws one, coloured by number of sides (the paper's Fig. 1), over its image if
   it came from one;
 - networks from segmented microscopy images (`docs/images.md`): `from_label_image`,
@@ -21,6 +25,10 @@ from ._image import pixels_to_tissue as pixels_to_tissue
 from ._image import tissue_to_pixels as tissue_to_pixels
 from ._image_io import ImageError as ImageError
 from ._image_io import read_image as read_image
+from ._periodic import image_offsets as image_offsets
+from ._periodic import minimum_image as minimum_image
+from ._periodic import unwrap as unwrap
+from ._periodic import wrap as wrap
 from ._plot import SIDE_COLOURS as SIDE_COLOURS
 from ._plot import plot_tissue as plot_tissue
 from ._tissue import MalformedNetworkError as MalformedNetworkError
@@ -28,5 +36,11 @@ from ._tissue import Metadata as Metadata
 from ._tissue import Tissue as Tissue
 from ._tissue import boundary_vertices as boundary_vertices
 from ._tissue import load_tissue as load_tissue
-from ._tissue import polygon_area as polygon_area
-from ._tissue import polygon_is_simple as polygon_is_simple
+from ._tissue import shift_origin as shift_origin
+
+
+# Internals (`vmjax.mesh.internal`) under their old names here, with a warning.
+def __getattr__(name):
+    from .._util import moved_to_internal
+
+    return moved_to_internal(__name__, name)

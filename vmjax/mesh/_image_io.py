@@ -19,18 +19,6 @@ import numpy as np
 
 from .._domains import InputError, format_bytes, memory_available, warn_if_long
 
-__all__ = [
-    "ImageError",
-    "IMPORT_BYTES_PER_PIXEL",
-    "image_size",
-    "read_image",
-    "load_image",
-    "require_image_memory",
-    "require_images",
-    "label_array",
-    "boundary_mask",
-]
-
 _MISSING = (
     "reading and importing images needs scikit-image and tifffile; "
     "install them with `pip install 'vmjax[images]'`"

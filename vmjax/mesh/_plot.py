@@ -6,8 +6,7 @@ import numpy as np
 
 from .._domains import ArgumentError
 from ._image_io import ImageError
-
-__all__ = ["SIDE_COLOURS", "plot_tissue"]
+from ._periodic import unwrap
 
 #: Fill colours by number of sides, as in the paper's Fig. 1; the wound is red.
 SIDE_COLOURS = {
@@ -38,6 +37,10 @@ def plot_tissue(
     show_labels: bool = False,
 ):
     """Draw a `Tissue`: cells filled by number of sides, the wound red, fixed vertices marked.
+
+    A periodic tissue (`docs/periodic.md`) is drawn in its box, outlined: every face whole at
+    its unwrapped position and in its images shifted by the box, clipped to the box, so a cell
+    or a wound across the seam shows as its pieces on the opposite sides.
 
     **Arguments:** the `tissue`; `ax`, the matplotlib `Axes` to draw on (a new figure's if
     `None`); a `title`; `show_fixed` marks the fixed vertices. For a tissue imported from an
@@ -70,22 +73,25 @@ def plot_tissue(
             zorder=0,
         )
     alpha = (0.45 if image is not None else 1.0) if alpha is None else float(alpha)
-    polys = [x[list(c)] for c in tissue.cells]
-    colours = [_colour(len(c)) for c in tissue.cells]
+    polys, colours = _images(tissue, [unwrap(x[list(c)], tissue.box) for c in tissue.cells])
     edge = "k" if image is None else "#ffd60a"
-    ax.add_collection(
-        PolyCollection(polys, facecolors=colours, edgecolors=edge, linewidths=0.5, alpha=alpha)
-    )
+    cells = PolyCollection(polys, facecolors=colours, edgecolors=edge, linewidths=0.5, alpha=alpha)
+    ax.add_collection(cells)
+    drawn = [cells]
     if tissue.has_wound:
-        ax.add_collection(
+        wound, _ = _images(tissue, [tissue.outline(tissue.wound)])
+        drawn.append(
             PolyCollection(
-                [x[list(tissue.wound)]],
+                wound,
                 facecolors=SIDE_COLOURS["wound"],
                 edgecolors=edge,
                 linewidths=0.8,
                 alpha=max(alpha, 0.7),
             )
         )
+        ax.add_collection(drawn[-1])
+    if tissue.box is not None:
+        _clip_to_box(ax, tissue.box, drawn)
     if show_fixed:
         f = tissue.fixed & _used(tissue)
         ax.plot(x[f, 0], x[f, 1], ".", color="0.3" if image is None else "w", ms=2)
@@ -102,6 +108,10 @@ def plot_tissue(
     if image is not None:
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
+    elif tissue.box is not None:
+        pad = 0.03 * max(tissue.box)
+        ax.set_xlim(-pad, tissue.box[0] + pad)
+        ax.set_ylim(-pad, tissue.box[1] + pad)
     else:
         lo, hi = x[_used(tissue)].min(axis=0), x[_used(tissue)].max(axis=0)
         pad = 0.03 * (hi - lo).max()
@@ -128,6 +138,37 @@ def plot_tissue(
     if title:
         ax.set_title(title)
     return ax
+
+
+def _images(tissue, outlines):
+    """The polygons to draw (each outline, and in a periodic box its images shifted by the box
+    that reach into it) and their fill colours (by number of sides)."""
+    polys, colours = [], []
+    for xy in outlines:
+        colour = _colour(len(xy))
+        if tissue.box is None:
+            polys.append(xy)
+            colours.append(colour)
+            continue
+        L = np.asarray(tissue.box)
+        for i in (-1, 0, 1):
+            for j in (-1, 0, 1):
+                moved = xy + np.array([i, j]) * L
+                lo, hi = moved.min(axis=0), moved.max(axis=0)
+                if np.all(hi > 0) and np.all(lo < L):
+                    polys.append(moved)
+                    colours.append(colour)
+    return polys, colours
+
+
+def _clip_to_box(ax, box, collections) -> None:
+    """Clip the drawn faces to the periodic box and outline it."""
+    from matplotlib.patches import Rectangle
+
+    clip = Rectangle((0.0, 0.0), box[0], box[1], transform=ax.transData)
+    for c in collections:
+        c.set_clip_path(clip)
+    ax.add_patch(Rectangle((0.0, 0.0), box[0], box[1], fill=False, edgecolor="k", lw=1.2))
 
 
 def _image_extent(tissue, image) -> tuple[float, float, float, float]:

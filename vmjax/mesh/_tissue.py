@@ -12,9 +12,8 @@ from typing import Any
 import equinox as eqx
 import numpy as np
 
-from .._domains import InputError
-
-__all__ = ["Tissue", "Metadata", "load_tissue", "MalformedNetworkError"]
+from .._domains import ArgumentError, InputError
+from ._periodic import as_box, image_offsets, unwrap, wrap
 
 _FORMAT = "vmjax-tissue"
 _FORMAT_VERSION = 1
@@ -29,7 +28,17 @@ def _as_metadata(x) -> Metadata:
     return x if isinstance(x, Metadata) else Metadata(x)
 
 
+def _as_tissue_box(x) -> tuple[float, float] | None:
+    try:
+        return as_box(x)
+    except ArgumentError:
+        raise MalformedNetworkError(
+            f"box must be None (a fixed outer ring) or [Lx, Ly], two positive numbers; got {x!r}"
+        ) from None
+
+
 def polygon_area(xy: np.ndarray) -> float:
+    """Signed (shoelace) area of the closed polygon `xy`, positive when counter-clockwise."""
     x, y = xy[:, 0], xy[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
@@ -162,7 +171,9 @@ class Tissue(eqx.Module):
     """A planar polygonal network of cells with an optional wound face (host side, numpy).
 
     The wound is one face of the network, the hole left by removed cells, bounded by its own
-    counter-clockwise polygon. The outer boundary is not a face; its vertices are normally fixed.
+    counter-clockwise polygon. In a tissue with a fixed outer ring (`box is None`) the outer
+    boundary is not a face and its vertices are normally fixed. A periodic tissue has no
+    boundary at all (see below and `docs/periodic.md`).
 
     **Fields** (also the keys of `to_dict`):
 
@@ -176,6 +187,28 @@ class Tissue(eqx.Module):
     - `metadata`: a `Metadata` mapping (JSON values) of where the network came from, e.g. the
       pixel size and scale of an imported image (`from_label_image`); empty by default. It is
       kept by `make_wound`, by `simulate`'s final tissue and snapshots, and in the JSON file.
+    - `box`: `None` for a tissue with a fixed outer ring (the default, and every tissue read
+      from a file without a box), or `(Lx, Ly)`, the sides of a rectangular periodic box.
+
+    **Periodic tissues** (`box = (Lx, Ly)`), the representation that every stage relies on:
+
+    - the vertices lie in [0, Lx) x [0, Ly) (`create` and `with_vertices` wrap them there);
+      nothing is fixed (`fixed` all False; only a left-over vertex, in no face, may be
+      pinned); the cells are counter-clockwise vertex cycles as in
+      any tissue, and every edge belongs to exactly two faces (cells or the wound);
+    - the edge from vertex a to vertex b is the minimum-image vector of r_b - r_a
+      (`minimum_image`): every edge is shorter than half the box along each axis, and every
+      face spans less than half the box along each axis, so that vector is unambiguous;
+    - a face is measured on its unwrapped outline (`outline`: its first vertex, then the
+      minimum-image edge vectors added in turn): its area (shoelace), perimeter and centroid;
+      the wound is a face like the others, measured the same way;
+    - per edge of a face, the integer image offset n (in units of the box) with
+      mi(r_b - r_a) = r_b + n * (Lx, Ly) - r_a is `offsets(face)`; 0 off the seam, a component
+      +-1 across it; the offsets of a face sum to zero;
+    - the faces tile the box once: their areas sum to Lx * Ly and V - E + F = 0 (a torus).
+
+    Moving every vertex by the same vector and wrapping it into the box (`shift_origin`) gives
+    the same tissue.
 
     Vertices referenced by no face are allowed (they are left behind when a wound collapses) and
     take no part in the dynamics.
@@ -188,6 +221,7 @@ class Tissue(eqx.Module):
     A0: np.ndarray
     n_wound_cells: int = eqx.field(static=True, default=0)
     metadata: Metadata = eqx.field(static=True, default=_NO_METADATA, converter=_as_metadata)
+    box: tuple[float, float] | None = eqx.field(static=True, default=None, converter=_as_tissue_box)
 
     def __check_init__(self):
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 2:
@@ -215,23 +249,32 @@ class Tissue(eqx.Module):
         A0=None,
         n_wound_cells: int = 0,
         metadata: Mapping[str, Any] | None = None,
+        box=None,
     ) -> Tissue:
-        """Build a tissue from plain arrays; `fixed` defaults to the outer-boundary vertices,
-        `A0` to the mean initial cell area and `metadata` to none."""
+        """Build a tissue from plain arrays; `fixed` defaults to the outer-boundary vertices
+        (none in a periodic tissue), `A0` to the mean initial cell area, `metadata` to none
+        and `box` to `None` (a fixed outer ring). With a `box`, the vertices are wrapped into
+        it (which changes no edge, see the class docstring)."""
+        box = _as_tissue_box(box)
         vertices = np.asarray(vertices, dtype=np.float64)
+        if box is not None and vertices.ndim == 2 and vertices.shape[1] == 2:
+            vertices = wrap(vertices, box)
         cells_t = tuple(tuple(int(i) for i in c) for c in cells)
         wound_t = tuple(int(i) for i in wound) if wound is not None else ()
         if fixed is None:
-            fixed = boundary_vertices(cells_t, wound_t, len(vertices))
+            if box is None:
+                fixed = boundary_vertices(cells_t, wound_t, len(vertices))
+            else:
+                fixed = np.zeros(len(vertices), dtype=bool)
         fixed = np.asarray(fixed, dtype=bool)
         if A0 is None:
-            areas = [polygon_area(vertices[list(c)]) for c in cells_t]
+            areas = [_face_area(_outline(vertices, c, box), box) for c in cells_t]
             A0 = np.full(len(cells_t), float(np.mean(areas)) if areas else 1.0)
         A0 = np.asarray(A0, dtype=np.float64).reshape(-1)
         if A0.size == 1 and len(cells_t) != 1:
             A0 = np.full(len(cells_t), float(A0[0]))
         return cls(
-            vertices, cells_t, wound_t, fixed, A0, int(n_wound_cells), _as_metadata(metadata)
+            vertices, cells_t, wound_t, fixed, A0, int(n_wound_cells), _as_metadata(metadata), box
         )
 
     # ---------------------------------------------------------------- properties
@@ -247,45 +290,73 @@ class Tissue(eqx.Module):
     def has_wound(self) -> bool:
         return len(self.wound) > 0
 
+    @property
+    def is_periodic(self) -> bool:
+        """True for a tissue in a periodic box (`box` is not `None`)."""
+        return self.box is not None
+
+    def outline(self, face: Sequence[int]) -> np.ndarray:
+        """The `(n, 2)` outline of a face (a cell's or the wound's vertex indices), unwrapped in
+        a periodic tissue (`unwrap`: from its first vertex by minimum-image edges); the vertex
+        positions themselves with a fixed ring."""
+        return _outline(self.vertices, face, self.box)
+
+    def offsets(self, face: Sequence[int]) -> np.ndarray:
+        """The `(n, 2)` integer image offsets of the edges of a face (`image_offsets`): for the
+        edge from `face[k]` to `face[k + 1]` (the last back to `face[0]`), the n_k with
+        mi(r_b - r_a) = r_b + n_k * box - r_a. All zero with a fixed ring."""
+        return image_offsets(self.vertices[list(face)], self.box)
+
     def cell_areas(self) -> np.ndarray:
-        return np.array([polygon_area(self.vertices[list(c)]) for c in self.cells])
+        # Locals, not methods, in the loops: an equinox bound method is a Module to build.
+        x, box = self.vertices, self.box
+        return np.array([_face_area(_outline(x, c, box), box) for c in self.cells])
 
     def cell_perimeters(self) -> np.ndarray:
-        return np.array([_polygon_perimeter(self.vertices[list(c)]) for c in self.cells])
+        x, box = self.vertices, self.box
+        return np.array([_polygon_perimeter(_outline(x, c, box)) for c in self.cells])
 
     def n_sides(self) -> np.ndarray:
         return np.array([len(c) for c in self.cells])
 
     def wound_area(self) -> float:
-        return polygon_area(self.vertices[list(self.wound)]) if self.has_wound else 0.0
+        return _face_area(self.outline(self.wound), self.box) if self.has_wound else 0.0
 
     def wound_perimeter(self) -> float:
         """Wound perimeter in units of sqrt(mean A0)."""
         if not self.has_wound:
             return 0.0
-        return _polygon_perimeter(self.vertices[list(self.wound)]) / math.sqrt(
-            float(np.mean(self.A0))
-        )
+        return _polygon_perimeter(self.outline(self.wound)) / math.sqrt(float(np.mean(self.A0)))
 
     def centroids(self) -> np.ndarray:
-        return np.array([self.vertices[list(c)].mean(axis=0) for c in self.cells])
+        """The mean vertex of each cell, `(C, 2)`; in a periodic tissue the mean of its
+        unwrapped outline, wrapped into the box."""
+        x, box = self.vertices, self.box
+        out = np.array([_outline(x, c, box).mean(axis=0) for c in self.cells])
+        return wrap(out, box) if box is not None else out
 
     def with_vertices(self, vertices) -> Tissue:
+        """The same network with new vertex positions (wrapped into the box if periodic)."""
+        vertices = np.asarray(vertices, dtype=np.float64)
+        if self.box is not None:
+            vertices = wrap(vertices, self.box)
         return Tissue(
-            np.asarray(vertices, dtype=np.float64),
+            vertices,
             self.cells,
             self.wound,
             self.fixed,
             self.A0,
             self.n_wound_cells,
             self.metadata,
+            self.box,
         )
 
     # ---------------------------------------------------------------- I/O
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python/numpy form: `vertices` (V x 2 floats), `cells` (list of CCW
         vertex-index lists), `wound` (CCW vertex-index list, empty if none), `fixed`
-        (V booleans), `A0` (per cell), `n_wound_cells`, `metadata` (a plain dict)."""
+        (V booleans), `A0` (per cell), `n_wound_cells`, `metadata` (a plain dict), `box`
+        (`None`, or `[Lx, Ly]` for a periodic tissue)."""
         return {
             "vertices": np.array(self.vertices, dtype=np.float64),
             "cells": [list(c) for c in self.cells],
@@ -294,6 +365,7 @@ class Tissue(eqx.Module):
             "A0": np.array(self.A0, dtype=np.float64),
             "n_wound_cells": int(self.n_wound_cells),
             "metadata": self.metadata.to_dict(),
+            "box": None if self.box is None else list(self.box),
         }
 
     @classmethod
@@ -368,7 +440,9 @@ class Tissue(eqx.Module):
         meta = d.get("metadata") or {}
         if not isinstance(meta, Mapping):
             raise MalformedNetworkError(f"metadata must be a mapping, got {type(meta).__name__}")
-        t = cls.create(vertices, cells, wound, fixed, A0, int(nw), meta)
+        # Nor a box: they are tissues with a fixed outer ring.
+        box = _as_tissue_box(d.get("box"))
+        t = cls.create(vertices, cells, wound, fixed, A0, int(nw), meta, box)
         if validate:
             t.validate()
         return t
@@ -387,6 +461,9 @@ class Tissue(eqx.Module):
             "n_wound_cells": d["n_wound_cells"],
             "metadata": d["metadata"],
         }
+        # A fixed-ring file is written as before (no key); a periodic one carries its box.
+        if self.box is not None:
+            payload["box"] = d["box"]
         with open(path, "w") as f:
             json.dump(payload, f)
 
@@ -407,35 +484,24 @@ class Tissue(eqx.Module):
           vertices, edges and faces satisfy Euler's formula V - E + F = 2 (F counts the outer face);
         - the wound does not touch the outer boundary.
 
+        A periodic tissue (`box` set, `docs/periodic.md`) instead has:
+
+        - finite vertices in [0, Lx) x [0, Ly), none of the faces' fixed (always checked);
+        - every edge in exactly two faces, traversed in opposite directions, and
+          V - E + F = 0 (a torus; F counts the cells and the wound);
+        - with `geometry`: every face's unwrapped outline closes (its image offsets sum to
+          zero), its edges are shorter than half the box along each axis, it spans less than
+          half the box along each axis, it is simple and counter-clockwise; and the faces'
+          areas sum to Lx * Ly (they tile the box once).
+
         **Raises:** `MalformedNetworkError` naming the first violation.
         """
         faces = [("cell", k, c) for k, c in enumerate(self.cells)]
         if self.has_wound:
             faces.append(("wound", 0, self.wound))
-        directed: dict[tuple[int, int], str] = {}
-        for kind, k, f in faces:
-            name = f"{kind} {k}" if kind == "cell" else "the wound"
-            if len(f) < 3:
-                raise MalformedNetworkError(f"{name} has {len(f)} vertices; a face needs >= 3")
-            if len(set(f)) != len(f):
-                raise MalformedNetworkError(f"{name} visits a vertex twice: {list(f)}")
-            xy = self.vertices[list(f)]
-            area = polygon_area(xy) if geometry else 1.0
-            if not area > 0:
-                raise MalformedNetworkError(
-                    f"{name} is clockwise or degenerate (signed area {area:.3g}); "
-                    "faces must be counter-clockwise with positive area"
-                )
-            if geometry and not polygon_is_simple(xy):
-                raise MalformedNetworkError(f"{name} is self-intersecting")
-            for a, b in zip(f, f[1:] + f[:1]):
-                if (a, b) in directed:
-                    raise MalformedNetworkError(
-                        f"edge ({a}, {b}) is traversed in the same direction by "
-                        f"{directed[(a, b)]} and {name}: non-manifold or inconsistently "
-                        "oriented faces"
-                    )
-                directed[(a, b)] = name
+        if self.box is not None:
+            return _validate_periodic(self, faces, geometry)
+        directed, _ = _face_edges(self, faces, geometry)
         boundary = [(a, b) for (a, b) in directed if (b, a) not in directed]
         n_edges = len({(min(a, b), max(a, b)) for (a, b) in directed})
         used = {v for _, _, f in faces for v in f}
@@ -479,6 +545,132 @@ class Tissue(eqx.Module):
         if not np.all(np.isfinite(self.vertices)):
             raise MalformedNetworkError("vertices contain NaN or infinite coordinates")
         return self
+
+
+def _outline(vertices: np.ndarray, face, box) -> np.ndarray:
+    xy = vertices[list(face)]
+    return xy if box is None else unwrap(xy, box)
+
+
+def _face_area(xy: np.ndarray, box) -> float:
+    # A periodic outline is measured from its first vertex: the area is then a function of the
+    # minimum-image edge vectors only, the same (to round-off) wherever the origin lies.
+    return polygon_area(xy) if box is None else polygon_area(xy - xy[0])
+
+
+def _face_edges(t: Tissue, faces, geometry: bool) -> tuple[dict[tuple[int, int], str], float]:
+    """The per-face checks (>= 3 distinct vertices; with `geometry`, counter-clockwise and
+    simple, and in a periodic box the size conditions first); the directed edges of all
+    faces, each checked to occur once, with the name of its face; and the faces' total area
+    (with `geometry`)."""
+    x, box = t.vertices, t.box
+    half = None if box is None else 0.5 * np.asarray(box)
+    directed: dict[tuple[int, int], str] = {}
+    total = 0.0
+    for kind, k, f in faces:
+        name = f"{kind} {k}" if kind == "cell" else "the wound"
+        if len(f) < 3:
+            raise MalformedNetworkError(f"{name} has {len(f)} vertices; a face needs >= 3")
+        if len(set(f)) != len(f):
+            raise MalformedNetworkError(f"{name} visits a vertex twice: {list(f)}")
+        xy = None
+        if geometry:
+            xy = x[list(f)] if box is None else _periodic_outline(x, f, box, half, name)
+        area = _face_area(xy, box) if geometry else 1.0
+        total += area
+        if not area > 0:
+            raise MalformedNetworkError(
+                f"{name} is clockwise or degenerate (signed area {area:.3g}); "
+                "faces must be counter-clockwise with positive area"
+            )
+        if geometry and not polygon_is_simple(xy):
+            raise MalformedNetworkError(f"{name} is self-intersecting")
+        for a, b in zip(f, f[1:] + f[:1]):
+            if (a, b) in directed:
+                raise MalformedNetworkError(
+                    f"edge ({a}, {b}) is traversed in the same direction by "
+                    f"{directed[(a, b)]} and {name}: non-manifold or inconsistently "
+                    "oriented faces"
+                )
+            directed[(a, b)] = name
+    return directed, total
+
+
+def _periodic_outline(x: np.ndarray, face, box, half: np.ndarray, name: str) -> np.ndarray:
+    """The unwrapped outline of a face of a periodic tissue, checked to close, with edges and a
+    span under half the box along each axis."""
+    xy = x[list(face)]
+    raw = np.roll(xy, -1, axis=0) - xy
+    n = -np.round(raw / np.asarray(box))
+    if np.any(n.sum(axis=0) != 0):
+        raise MalformedNetworkError(
+            f"{name} winds round the periodic box (its unwrapped outline does not close)"
+        )
+    d = raw + n * np.asarray(box)
+    long = np.flatnonzero(np.any(np.abs(d) >= half, axis=1))
+    if long.size:
+        a, b = face[long[0]], face[(long[0] + 1) % len(face)]
+        raise MalformedNetworkError(
+            f"edge ({a}, {b}) of {name} is not shorter than half the box "
+            f"{_box_text(box)} along each axis"
+        )
+    out = np.empty_like(xy)
+    out[0] = xy[0]
+    out[1:] = xy[0] + np.cumsum(d[:-1], axis=0)
+    span = out.max(axis=0) - out.min(axis=0)
+    if np.any(span >= half):
+        raise MalformedNetworkError(
+            f"{name} spans {span[0]:.4g} x {span[1]:.4g}, not less than half the box "
+            f"{_box_text(box)} along each axis: use a larger box"
+        )
+    return out
+
+
+def _box_text(box) -> str:
+    return f"{box[0]:.6g} x {box[1]:.6g}"
+
+
+def _validate_periodic(t: Tissue, faces, geometry: bool) -> Tissue:
+    """`Tissue.validate` for a tissue in a periodic box (see its docstring)."""
+    Lx, Ly = t.box
+    x = t.vertices
+    if not np.all(np.isfinite(x)):
+        raise MalformedNetworkError("vertices contain NaN or infinite coordinates")
+    out = np.flatnonzero((x[:, 0] < 0) | (x[:, 0] >= Lx) | (x[:, 1] < 0) | (x[:, 1] >= Ly))
+    if out.size:
+        v = int(out[0])
+        raise MalformedNetworkError(
+            f"vertex {v} at ({x[v, 0]:.6g}, {x[v, 1]:.6g}) lies outside the periodic box "
+            f"[0, {Lx:.6g}) x [0, {Ly:.6g}); wrap the vertices into it (vmjax.mesh.wrap)"
+        )
+    used = {v for _, _, f in faces for v in f}
+    # Left-over vertices (of a collapsed wound) may be pinned: they take no part in anything.
+    pinned = np.flatnonzero(t.fixed[sorted(used)]) if used else []
+    if len(pinned):
+        raise MalformedNetworkError(
+            f"a periodic tissue has no fixed vertices, but {len(pinned)} vertices of its faces "
+            "are fixed"
+        )
+    directed, total = _face_edges(t, faces, geometry)
+    for (a, b), name in directed.items():
+        if (b, a) not in directed:
+            raise MalformedNetworkError(
+                f"edge ({a}, {b}) belongs to {name} only: in a periodic tissue every edge "
+                "is shared by two faces (there is no boundary)"
+            )
+    n_edges = len(directed) // 2
+    euler = len(used) - n_edges + len(faces)
+    if euler != 0:
+        raise MalformedNetworkError(
+            f"Euler characteristic V - E + F = {euler}, expected 0 for a periodic network (a torus)"
+        )
+    if geometry:
+        if not math.isclose(total, Lx * Ly, rel_tol=1e-9):
+            raise MalformedNetworkError(
+                f"the faces' areas sum to {total:.10g}, not the box's {Lx * Ly:.10g}: they "
+                "overlap or leave gaps"
+            )
+    return t
 
 
 def boundary_vertices(cells, wound, n_vertices: int) -> np.ndarray:
@@ -525,3 +717,38 @@ def load_tissue(path: str | os.PathLike) -> Tissue:
         return Tissue.from_dict(d)
     except MalformedNetworkError as e:
         raise MalformedNetworkError(f"{path}: {e}") from None
+
+
+def shift_origin(tissue: Tissue, v) -> Tissue:
+    r"""The same periodic tissue seen with its origin moved to the point `v`.
+
+    Every vertex becomes $\mathrm{wrap}(r - v)$ (`wrap`): the network, its vertex and cell
+    numbering, its edges (minimum-image vectors) and so its areas, perimeters and wound are
+    unchanged (to round-off), but which edges cross the seam changes. With $-v$ this is the
+    translation of every vertex by $v$, wrapped into the box.
+
+    **Arguments:**
+
+    - `tissue`: a periodic `Tissue` (`tissue.box` set).
+    - `v`: the new origin, `(x, y)` in the tissue's coordinates (any point; it need not lie in
+      the box).
+
+    **Returns:** the shifted `Tissue` (not re-validated: call `validate()` to check it).
+
+    **Raises:** `vmjax.ArgumentError` if the tissue is not periodic or `v` is not a finite
+    point.
+    """
+    if tissue.box is None:
+        raise ArgumentError(
+            "tissue",
+            ArgumentError.NO_VALUE,
+            "has a fixed outer ring (box None): only a periodic tissue can be seen through "
+            "another origin",
+        )
+    try:
+        point = np.asarray(v, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        point = np.zeros(0)
+    if point.shape != (2,) or not np.all(np.isfinite(point)):
+        raise ArgumentError("v", v, "must be a finite point (x, y)")
+    return tissue.with_vertices(tissue.vertices - point)

@@ -6,17 +6,15 @@
 - `energy` (Eq. 3) and `forces` (its `jax.grad`), with the kernels they are built from:
   `energy_xy`, `energy_from_faces`, `face_sums`, `face_geometry`, `wound_measures`;
 - `star_margin`: how far every face is from folding (the events watch it);
-- batched forces for many networks at once (`batched_forces`, with the `shared_forces` and
-  `flat_forces` layouts) and `min_edge_length2`, used by the sweeps' vmapped solves.
+
+Internal (`vmjax.physics.internal`): the edge geometry every measure is built on (periodic
+images, `docs/periodic.md`), the topology changes on positions for the replays, the batched
+forces of the sweeps' vmapped solves (`batched_forces`, `shared_forces`, `flat_forces`) and the
+profiles' bounds.
 
 Nothing here knows an integrator: the dynamics (`vmjax.dynamics`) calls these.
 """
 
-from ._batch import batched_forces as batched_forces
-from ._batch import batched_star_margin as batched_star_margin
-from ._batch import flat_forces as flat_forces
-from ._batch import min_edge_length2 as min_edge_length2
-from ._batch import shared_forces as shared_forces
 from ._energy import energy as energy
 from ._energy import energy_from_faces as energy_from_faces
 from ._energy import energy_xy as energy_xy
@@ -33,6 +31,11 @@ from ._tension import TENSION_KINDS as TENSION_KINDS
 from ._tension import AbstractTension as AbstractTension
 from ._tension import PiecewiseLinear as PiecewiseLinear
 from ._tension import Ramp as Ramp
-from ._tension import tension_bound as tension_bound
 from ._tension import tension_from_dict as tension_from_dict
-from ._tension import tension_settled as tension_settled
+
+
+# Internals (`vmjax.physics.internal`) under their old names here, with a warning.
+def __getattr__(name):
+    from .._util import moved_to_internal
+
+    return moved_to_internal(__name__, name)

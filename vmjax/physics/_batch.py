@@ -18,16 +18,10 @@ import jax.numpy as jnp
 from jax.custom_batching import custom_vmap
 
 from ..topology import Topology
+from ..topology.internal import image_shifts
 from ._energy import energy_from_faces, energy_xy, face_sums, star_margin, star_margins
+from ._geometry import edge_images
 from ._params import Params
-
-__all__ = [
-    "batched_forces",
-    "flat_forces",
-    "shared_forces",
-    "min_edge_length2",
-    "batched_star_margin",
-]
 
 
 def _disjoint(y, edges):
@@ -37,6 +31,15 @@ def _disjoint(y, edges):
     xy = jnp.moveaxis(y, 1, 0).reshape(2, n_b * n_v)
     offset = (jnp.arange(n_b, dtype=edges.dtype) * n_v)[:, None, None]
     return xy, (edges + offset).reshape(-1, 2)
+
+
+def _flat_images(topo: Topology):
+    """The image shifts of a batch of topologies (leaves batched on the first axis) as those
+    of its disjoint network, `(2, B E)` each; `None` for fixed rings."""
+    if topo.box is None:
+        return None
+    shifts = image_shifts(topo.offsets, topo.frame_left, topo.frame_right, topo.box)
+    return tuple(jnp.moveaxis(s.reshape(-1, 2), -1, 0) for s in shifts)
 
 
 def flat_forces(t, y, topo: Topology, params: Params):
@@ -52,9 +55,10 @@ def flat_forces(t, y, topo: Topology, params: Params):
     off_f = (jnp.arange(n_b, dtype=topo.left.dtype) * n_f)[:, None]
     left = (topo.left + off_f).reshape(-1)
     right = (topo.right + off_f).reshape(-1)
+    images = _flat_images(topo)
 
     def total(xy):
-        area, perim = face_sums(xy, edges, left, right, n_b * n_f)
+        area, perim = face_sums(xy, edges, left, right, n_b * n_f, images)
         return energy_from_faces(
             area.reshape(n_b, n_f),
             perim.reshape(n_b, n_f),
@@ -88,9 +92,10 @@ def shared_forces(t, y, topo: Topology, params: Params):
     Only `params` (and the positions) are batched.
     """
     xyb = jnp.transpose(y, (1, 2, 0))
+    images = edge_images(topo, batch_last=True)
 
     def total(xyb):
-        area, perim = face_sums(xyb, topo.edges, topo.left, topo.right, topo.n_faces)
+        area, perim = face_sums(xyb, topo.edges, topo.left, topo.right, topo.n_faces, images)
         return energy_from_faces(
             area.T, perim.T, topo.inv_A0, topo.inv_sqrt_A0, topo.wound_scale, params, t
         )
@@ -130,8 +135,10 @@ def batched_forces(t, y, topo: Topology, params: Params):
     return _forces(t, y, topo, params)
 
 
-def _min_edge2(y, edges, ok):
+def _min_edge2(y, edges, ok, shift=None):
     d = y[:, edges[:, 1]] - y[:, edges[:, 0]]
+    if shift is not None:
+        d = d + shift
     return jnp.min(jnp.where(ok, d[0] * d[0] + d[1] * d[1], jnp.inf), axis=-1)
 
 
@@ -140,25 +147,49 @@ def _min_edge2_cv(y, edges, ok):
     return _min_edge2(y, edges, ok)
 
 
-@_min_edge2_cv.def_vmap
-def _min_edge2_vmap(axis_size, in_batched, y, edges, ok):
+@custom_vmap
+def _min_edge2_shift_cv(y, edges, ok, shift):
+    return _min_edge2(y, edges, ok, shift)
+
+
+def _min_edge2_batch(axis_size, in_batched, y, edges, ok, shift=None):
     y = _bcast(axis_size, y, in_batched[0])
     n_b = y.shape[0]
-    if not (in_batched[1] or in_batched[2]):  # shared topology: batch on the last axis
+    if not any(in_batched[1:]):  # shared topology: batch on the last axis
         xyb = jnp.transpose(y, (1, 2, 0))
         d = xyb[:, edges[:, 1]] - xyb[:, edges[:, 0]]
+        if shift is not None:
+            d = d + shift[:, :, None]
         l2 = jnp.where(ok[:, None], d[0] * d[0] + d[1] * d[1], jnp.inf)
         return jnp.min(l2, axis=0), True
-    edges, ok = _bcast(axis_size, (edges, ok), tuple(in_batched[1:]))
+    rest = (edges, ok) if shift is None else (edges, ok, shift)
+    rest = _bcast(axis_size, rest, tuple(in_batched[1:]))
+    edges, ok = rest[0], rest[1]
     xy, flat = _disjoint(y, edges)
     d = xy[:, flat[:, 1]] - xy[:, flat[:, 0]]
+    if shift is not None:  # (B, 2, E) -> (2, B E)
+        d = d + jnp.moveaxis(rest[2], 1, 0).reshape(2, -1)
     l2 = jnp.where(ok.reshape(-1), d[0] * d[0] + d[1] * d[1], jnp.inf)
     return jnp.min(l2.reshape(n_b, -1), axis=-1), True
 
 
-def min_edge_length2(y, edges, ok):
-    """Smallest squared length of the edges where `ok`; under `vmap`, as one disjoint network."""
-    return _min_edge2_cv(y, edges, ok)
+@_min_edge2_cv.def_vmap
+def _min_edge2_vmap(axis_size, in_batched, y, edges, ok):
+    return _min_edge2_batch(axis_size, in_batched, y, edges, ok)
+
+
+@_min_edge2_shift_cv.def_vmap
+def _min_edge2_shift_vmap(axis_size, in_batched, y, edges, ok, shift):
+    return _min_edge2_batch(axis_size, in_batched, y, edges, ok, shift)
+
+
+def min_edge_length2(y, edges, ok, shift=None):
+    """Smallest squared length of the edges where `ok`; under `vmap`, as one disjoint network.
+    `shift` `(2, E)`: the edges' image shifts in a periodic network (`n L`, the end's image
+    less the start's, `edge_images`)."""
+    if shift is None:
+        return _min_edge2_cv(y, edges, ok)
+    return _min_edge2_shift_cv(y, edges, ok, shift)
 
 
 @custom_vmap
@@ -185,6 +216,7 @@ def _star_vmap(axis_size, in_batched, y, topo):
         topo.watch_left.reshape(-1),
         topo.watch_right.reshape(-1),
         n_b * n_f,
+        _flat_images(topo),
     )
     return jnp.min(m.reshape(n_b, -1), axis=-1), True
 

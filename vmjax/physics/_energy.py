@@ -7,38 +7,35 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._util import safe_sqrt
-from ..topology import STAR_LENGTH_FLOOR, Topology, tissue_topology
+from ..topology import Topology, tissue_topology
+from ..topology.internal import STAR_LENGTH_FLOOR
+from ._geometry import edge_ends, edge_images, wound_corners
 from ._params import Params
 
-__all__ = [
-    "energy",
-    "energy_xy",
-    "energy_from_faces",
-    "forces",
-    "face_geometry",
-    "face_sums",
-    "wound_measures",
-    "star_margin",
-    "star_margins",
-]
 
-
-def face_sums(xy: Float[Array, "2 V"], edges, left, right, n_faces: int):
+def face_sums(xy: Float[Array, "2 V"], edges, left, right, n_faces: int, images=None):
     """Signed areas and perimeters of `n_faces` faces from unique edges and their two faces.
 
     Each unique edge `(a, b)` contributes its shoelace term `x_a y_b - x_b y_a` to the face on
     its left and minus that to the face on its right, and its length to both. Used for one
     network (`face_geometry`) and for a batch of networks laid out as one disjoint network
-    (`vmjax.physics.flat_forces`).
+    (`vmjax.physics.internal.flat_forces`).
+
+    In a periodic network (`images`: the edges' image shifts, `edge_images`) the terms are
+    those of the faces' unwrapped corners: `a x b` of the left face's, and for the right face's
+    (the same corners shifted by `s`) `(b + s) x (a + s) = -(a x b) + (b - a) x s`.
     """
-    a = xy[:, edges[:, 0]]
-    b = xy[:, edges[:, 1]]
+    g = edge_ends(xy, edges, images)
+    a, b = g.a, g.b
     cross = a[0] * b[1] - a[1] * b[0]
     d = b - a
     # Safe norm: a finite gradient at a zero-length edge, which occurs right at a T1.
     length = safe_sqrt(d[0] * d[0] + d[1] * d[1])
     seg = jax.ops.segment_sum
-    area = 0.5 * (seg(cross, left, num_segments=n_faces) - seg(cross, right, num_segments=n_faces))
+    cross_r = cross if g.right is None else cross - (d[0] * g.right[1] - d[1] * g.right[0])
+    area = 0.5 * (
+        seg(cross, left, num_segments=n_faces) - seg(cross_r, right, num_segments=n_faces)
+    )
     perim = seg(length, left, num_segments=n_faces) + seg(length, right, num_segments=n_faces)
     return area, perim
 
@@ -49,9 +46,12 @@ def face_geometry(xy: Float[Array, "2 V"], topo: Topology):
     Positions are coordinate-major, `(2, V)`: the gathers then produce contiguous rows of x and
     of y, which measured about 10% faster than `(V, 2)` on a CPU (`benchmarks/README.md`).
 
+    A periodic network's faces are measured on their unwrapped corners (`edge_geometry`).
+
     **Returns:** `(areas, perimeters)`, each of shape `(C + 2,)`.
     """
-    return face_sums(xy, topo.edges, topo.left, topo.right, topo.n_faces)
+    images = edge_images(topo, batch_last=xy.ndim > 2)
+    return face_sums(xy, topo.edges, topo.left, topo.right, topo.n_faces, images)
 
 
 def energy_from_faces(area, perim, inv_A0, inv_sqrt_A0, wound_scale, params: Params, t=0.0):
@@ -126,17 +126,19 @@ def wound_measures(xy: Float[Array, "2 V"], topo: Topology):
 
     `topo.wound` lists the wound's vertices in order, padded by repeating its first vertex, so
     the padding adds zero-length edges and zero shoelace terms. This is much cheaper per step
-    than the full face sums, which is why the events watch it.
+    than the full face sums, which is why the events watch it. In a periodic network the cycle
+    is unwrapped (`wound_corners`).
     """
-    a = xy[:, topo.wound]
-    b = jnp.roll(a, -1, axis=1)
+    a, b = wound_corners(xy, topo)
     area = 0.5 * jnp.sum(a[0] * b[1] - a[1] * b[0])
     d = b - a
     perim = jnp.sum(safe_sqrt(d[0] ** 2 + d[1] ** 2))
     return area, perim * topo.wound_scale
 
 
-def star_margins(xy, edges, left, right, star_left, star_right, watch_left, watch_right, n_faces):
+def star_margins(
+    xy, edges, left, right, star_left, star_right, watch_left, watch_right, n_faces, images=None
+):
     """Per-edge star margins: for each unique edge, the smaller over its two faces of the
     signed distance from the face's star point `s_f` to the edge's line, relative to the face's
     size (`tri / (max(l, 1e-3 sqrt(sum |tri|)) sqrt(sum |tri|))` with `tri` the triangle
@@ -146,19 +148,21 @@ def star_margins(xy, edges, left, right, star_left, star_right, watch_left, watc
     `xy` is `(2, V)` or batch-last `(2, V, B)`; the result `(E,)` or `(E, B)`. A face that is
     star-shaped about `s_f` (every margin positive) is simple and counter-clockwise, so a fold
     can only follow the smallest margin's crossing zero (`vmjax.topology`'s fold watch).
+    In a periodic network (`images`, `edge_images`) each face's corners are unwrapped.
     """
     seg = jax.ops.segment_sum
-    a = xy[:, edges[:, 0]]
-    b = xy[:, edges[:, 1]]
+    g = edge_ends(xy, edges, images)
+    a, b = g.a, g.b
+    ar, br = (a, b) if g.right is None else (a + g.right, b + g.right)  # the right face's
     lift = (slice(None),) + (None,) * (xy.ndim - 2)  # per-edge values against a batch axis
     coord = (None,) + lift  # ... and against the coordinate axis in front
     s = seg(jnp.moveaxis(star_left[coord] * a, 0, 1), left, num_segments=n_faces) + seg(
-        jnp.moveaxis(star_right[coord] * b, 0, 1), right, num_segments=n_faces
+        jnp.moveaxis(star_right[coord] * br, 0, 1), right, num_segments=n_faces
     )
     s = jnp.moveaxis(s, 1, 0)  # (2, F, ...)
     sl, sr = s[:, left], s[:, right]
     tri_l = (a[0] - sl[0]) * (b[1] - sl[1]) - (a[1] - sl[1]) * (b[0] - sl[0])
-    tri_r = (b[0] - sr[0]) * (a[1] - sr[1]) - (b[1] - sr[1]) * (a[0] - sr[0])
+    tri_r = (br[0] - sr[0]) * (ar[1] - sr[1]) - (br[1] - sr[1]) * (ar[0] - sr[0])
     total = seg(jnp.abs(tri_l), left, num_segments=n_faces) + seg(
         jnp.abs(tri_r), right, num_segments=n_faces
     )
@@ -191,5 +195,6 @@ def star_margin(xy: Float[Array, "2 V"], topo: Topology):
         topo.watch_left,
         topo.watch_right,
         topo.n_faces,
+        edge_images(topo, batch_last=xy.ndim > 2),
     )
     return jnp.min(m, axis=0)

@@ -13,8 +13,6 @@ from .._custom_types import PerCell, ScalarLike
 from .._domains import DOMAINS, ArgumentError
 from ._tension import AbstractTension
 
-__all__ = ["Params", "PARAMETERS", "check_per_cell"]
-
 
 def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)

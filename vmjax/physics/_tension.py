@@ -21,17 +21,6 @@ import numpy as np
 
 from .._domains import ArgumentError, check
 
-__all__ = [
-    "AbstractTension",
-    "Ramp",
-    "PiecewiseLinear",
-    "TENSION_KINDS",
-    "tension_at",
-    "tension_from_dict",
-    "tension_settled",
-    "tension_bound",
-]
-
 #: A ramp has settled once within tanh(3) = 99.5% of its way: at t_on + 3 t_ramp.
 SETTLE_WIDTHS = 3.0
 

@@ -17,20 +17,6 @@ from ..analysis import (
     threshold_points,
 )
 
-__all__ = [
-    "closure_law",
-    "fit_phi_w",
-    "line_summary",
-    "as_paper",
-    "mean_field_line",
-    "n_invalid",
-    "reclassify",
-    "rows",
-    "t1_gap",
-    "t1_mask",
-    "threshold_line",
-]
-
 GROUP_BY = ("gamma", "wound_cells", "t1")
 
 

@@ -18,8 +18,6 @@ from typing import NoReturn
 
 from .._domains import ArgumentError
 
-__all__ = ["MARKER", "check_out", "record", "write_marker"]
-
 #: The marker file of a `reproduce` folder.
 MARKER = "reproduce.json"
 _FORMAT = "vmjax-reproduce"

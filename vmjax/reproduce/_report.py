@@ -8,8 +8,6 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["b_at_long_times", "explain_closure", "explain_line", "write_report"]
-
 
 def _pm(x, err, digits: int = 3) -> str:
     if x is None:

@@ -33,8 +33,6 @@ from ._folder import check_out, write_marker
 from ._report import write_report
 from ._studies import PAPER, STUDIES, Study
 
-__all__ = ["ReproduceResult", "reproduce"]
-
 #: The sweeps' end time (tau_mu), as in the paper's protocol.
 T_MAX = 10.0
 

@@ -16,8 +16,6 @@ from typing import Literal
 
 import numpy as np
 
-__all__ = ["PAPER", "PRESETS", "STUDIES", "Study", "grid_values"]
-
 #: The paper's printed fits, read-only: threshold lines lambda_clo = A (B - p0) and the
 #: closure-time law t = C (lambda_W - lambda_clo)^(-D) of the hexagonal N_W = 1 network.
 PAPER = MappingProxyType(

@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..topology import face_margins
-
-__all__ = ["StopPoint", "locate_stop", "record_track", "wound_obs"]
+from ..topology.internal import edge_corners, face_margins
 
 
 class StopPoint:
@@ -33,23 +31,25 @@ class StopPoint:
         return 0.0 if self.t_a == self.t_b else (t - self.t_a) / (self.t_b - self.t_a)
 
 
-def _cross(p, q):
+def cross(p, q):
+    """The z component of `p x q` over the last axis (numpy or JAX)."""
     return p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]
 
 
-def _first_root(c0, c1, c2):
-    """The smallest `s` in `(0, 1]` with `c0 + c1 s + c2 s^2 = 0` where `c0 > 0`, else `inf`."""
+def first_root(c0, c1, c2, xp=np):
+    """The smallest `s` in `(0, 1]` with `c0 + c1 s + c2 s^2 = 0` where `c0 > 0`, else `inf`,
+    elementwise (`xp`: numpy on the host, `jax.numpy` on the device)."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         disc = c1 * c1 - 4.0 * c2 * c0
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        q = -0.5 * (c1 + np.where(c1 >= 0, sq, -sq))
+        sq = xp.sqrt(xp.maximum(disc, 0.0))
+        q = -0.5 * (c1 + xp.where(c1 >= 0, sq, -sq))
         quad = (c2 != 0) & (disc >= 0)
-        r1 = np.where(quad, q / np.where(c2 != 0, c2, 1.0), np.inf)
-        r2 = np.where(quad & (q != 0), c0 / np.where(q != 0, q, 1.0), np.inf)
-        lin = np.where((c2 == 0) & (c1 < 0), -c0 / np.where(c1 != 0, c1, 1.0), np.inf)
-    roots = np.stack([r1, r2, lin])
-    roots = np.where((roots > 0) & (roots <= 1) & (c0 > 0), roots, np.inf)
-    return roots.min(axis=0) if roots.size else np.inf
+        r1 = xp.where(quad, q / xp.where(c2 != 0, c2, 1.0), xp.inf)
+        r2 = xp.where(quad & (q != 0), c0 / xp.where(q != 0, q, 1.0), xp.inf)
+        lin = xp.where((c2 == 0) & (c1 < 0), -c0 / xp.where(c1 != 0, c1, 1.0), xp.inf)
+    roots = xp.stack([r1, r2, lin])
+    roots = xp.where((roots > 0) & (roots <= 1) & (c0 > 0)[None], roots, xp.inf)
+    return roots.min(axis=0) if roots.size else xp.inf
 
 
 def _min(a) -> float:
@@ -61,14 +61,14 @@ def wound_obs(net, x) -> np.ndarray:
     return np.array(net.wound_measures(x))
 
 
-def _star_points(arrays, ne, x, n_faces):
-    e = arrays["edges"][:ne]
+def _star_points(arrays, ne, a, br, n_faces):
+    """The faces' star points from the edges' start corners in their left faces `a` and end
+    corners in their right faces `br` (`edge_corners`)."""
     left, right = arrays["left"][:ne], arrays["right"][:ne]
     wl, wr = arrays["star_left"][:ne], arrays["star_right"][:ne]
-    a, b = x[e[:, 0]], x[e[:, 1]]
     return np.stack(
         [
-            np.bincount(left, wl * a[:, i], n_faces) + np.bincount(right, wr * b[:, i], n_faces)
+            np.bincount(left, wl * a[:, i], n_faces) + np.bincount(right, wr * br[:, i], n_faces)
             for i in range(2)
         ],
         axis=1,
@@ -86,46 +86,47 @@ def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound)
     roots = []
     w = net.wound if wound else []
     if measure == "area" and w:
-        p, du = x_a[w], u[w]
+        # The wound's corners (unwrapped, relative to its first, in a periodic network); the
+        # step's displacements are the same in every image.
+        p = net.outline(x_a, net.n_cells, local=True)
+        du = u[w]
         pn, dun = np.roll(p, -1, axis=0), np.roll(du, -1, axis=0)
-        a0 = 0.5 * np.sum(_cross(p, pn))
-        a1 = 0.5 * np.sum(_cross(p, dun) + _cross(du, pn))
-        a2 = 0.5 * np.sum(_cross(du, dun))
+        a0 = 0.5 * np.sum(cross(p, pn))
+        a1 = 0.5 * np.sum(cross(p, dun) + cross(du, pn))
+        a2 = 0.5 * np.sum(cross(du, dun))
         # A level already met at the step's start (by the round's sign, in its precision, it
         # was not: round-off, in float32) is crossed there.
         if np.isfinite(close):
             c0 = a0 - close
-            roots.append(0.0 if c0 <= 0 else _first_root(np.array(c0), np.array(a1), np.array(a2)))
+            roots.append(0.0 if c0 <= 0 else first_root(np.array(c0), np.array(a1), np.array(a2)))
         if np.isfinite(opn):
             c0 = opn - a0
-            roots.append(
-                0.0 if c0 <= 0 else _first_root(np.array(c0), np.array(-a1), np.array(-a2))
-            )
+            roots.append(0.0 if c0 <= 0 else first_root(np.array(c0), np.array(-a1), np.array(-a2)))
     if t1 or watch_folds:
-        a0, b0 = x_a[e[:, 0]], x_a[e[:, 1]]
+        a0, b0, ar0, br0 = edge_corners(x_a, arrays, ne)
         ua, ub = u[e[:, 0]], u[e[:, 1]]
         d0, dd = b0 - a0, ub - ua
         l2 = np.sum(d0 * d0, axis=1)
     if t1:
         ok = arrays["t1_ok"][:ne]
         c1 = 2.0 * np.sum(d0 * dd, axis=1)
-        r = _first_root(l2[ok] - l_min * l_min, c1[ok], np.sum(dd * dd, axis=1)[ok])
+        r = first_root(l2[ok] - l_min * l_min, c1[ok], np.sum(dd * dd, axis=1)[ok])
         roots.append(_min(np.atleast_1d(r)))
     if watch_folds:
         n_f = net.n_cells + 2
-        s0, su = _star_points(arrays, ne, x_a, n_f), _star_points(arrays, ne, u, n_f)
+        s0, su = _star_points(arrays, ne, a0, br0, n_f), _star_points(arrays, ne, ua, ub, n_f)
         for side, (first, second, uf, us) in (
             ("left", (a0, b0, ua, ub)),
-            ("right", (b0, a0, ub, ua)),
+            ("right", (br0, ar0, ub, ua)),
         ):
             f = arrays[side][:ne]
             watch = arrays[f"watch_{side}"][:ne] & (l2 > 0)
             p0, p1 = first - s0[f], uf - su[f]
             q0, q1 = second - s0[f], us - su[f]
-            c0 = _cross(p0, q0)[watch]
-            c1 = (_cross(p0, q1) + _cross(p1, q0))[watch]
-            c2 = _cross(p1, q1)[watch]
-            roots.append(_min(np.atleast_1d(_first_root(c0, c1, c2))))
+            c0 = cross(p0, q0)[watch]
+            c1 = (cross(p0, q1) + cross(p1, q0))[watch]
+            c2 = cross(p1, q1)[watch]
+            roots.append(_min(np.atleast_1d(first_root(c0, c1, c2))))
     s = min(roots, default=np.inf)
     if measure == "perimeter" and w:
         s = _bisect_perimeter(net, x_a, u, min(s, 1.0), close, opn)
@@ -161,8 +162,8 @@ def _mask(net, x, levels, l_min, measure, t1, watch_folds, np_dtype) -> np.ndarr
     if closed or opened:
         return mask
     if t1:
-        e = arrays["edges"][:ne][arrays["t1_ok"][:ne]]
-        l2 = _min(np.sum((x[e[:, 1]] - x[e[:, 0]]) ** 2, axis=1))
+        ok = arrays["t1_ok"][:ne]
+        l2 = _min(np.sum(net.edge_vectors(x)[ok] ** 2, axis=1))
         if (l2 - l_min * l_min) / (l_min * l_min) <= hit:
             mask[0] = True
             return mask

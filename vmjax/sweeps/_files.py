@@ -25,8 +25,6 @@ from .._util import atomic_json, json_default, versions
 from ._grid import run_key
 from ._result import COLUMNS, SweepResult
 
-__all__ = ["SweepWriter", "columns", "read_existing", "load_sweep", "tissue_path"]
-
 
 def tissue_path(out, name: str) -> str:
     """Where a sweep in `out` keeps its network `name`: `tissues/<name>.json` (characters other

@@ -15,18 +15,6 @@ from .._domains import ArgumentError
 from ..mesh import Tissue
 from ..physics import PARAMETERS, AbstractTension, Params, Ramp
 
-__all__ = [
-    "GRID_KEYS",
-    "PARAM_KEYS",
-    "RAMP_KEYS",
-    "NamedTissue",
-    "columns_of",
-    "expand_grid",
-    "grid_values",
-    "named_tissues",
-    "run_key",
-]
-
 #: The model parameters a grid may vary: `vmjax.Params`' fields (lambda_w: numbers, or tension
 #: profiles such as `vmjax.PiecewiseLinear`).
 PARAM_KEYS = PARAMETERS
@@ -172,12 +160,15 @@ def expand_grid(grid: dict, tissues: Sequence[NamedTissue], t1_default: bool) ->
 
 
 def tissue_hash(t: Tissue) -> str:
-    """Fingerprint of a network (geometry, faces, wound, fixed vertices, A0), checked on resume."""
+    """Fingerprint of a network (geometry, faces, wound, fixed vertices, A0, and the periodic
+    box, if any), checked on resume."""
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(t.vertices, dtype=np.float64).tobytes())
     h.update(repr((tuple(map(tuple, t.cells)), tuple(t.wound))).encode())
     h.update(np.asarray(t.fixed, dtype=bool).tobytes())
     h.update(np.asarray(t.A0, dtype=np.float64).tobytes())
+    if t.box is not None:  # (a fixed ring's fingerprint is as before)
+        h.update(np.asarray(t.box, dtype=np.float64).tobytes())
     return h.hexdigest()[:16]
 
 

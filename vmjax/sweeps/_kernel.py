@@ -4,7 +4,8 @@ For a fixed step the round does not need diffrax's `diffeqsolve` machinery (an `
 root find, `SubSaveAt(fn=...)`, per-member bookkeeping under `vmap`): it is one
 `lax.while_loop` of `diffrax.Euler().step`, with `diffrax.ConstantStepSize` choosing the step
 ends, on positions laid out `(V, 2, B)` (batch last). At every step the stop conditions of
-`vmjax.dynamics.segment_impl` (closure, opening, the shortest T1-eligible edge at `l_min`, a
+`vmjax.dynamics.internal.segment_impl` (closure, opening, the shortest T1-eligible edge at
+`l_min`, a
 face's star margin at zero) are checked by their signs only; a member whose condition crossed
 zero stops with the step that crossed it, whose two ends the round returns: the host locates
 the exact crossing on that step's linear interpolant and recognises the stop there
@@ -23,6 +24,8 @@ gradient).
 Layouts: with `shared`, one topology serves every member (gathers fetch rows of `2 B`
 contiguous values per index); otherwise each member has its own topology, addressed as one
 flat network with vertex `v` of member `b` at `v B + b`. `docs/sweep.md` has the measurements.
+Periodic networks (`docs/periodic.md`) take their faces' corners with the edges' image shifts
+(`vmjax.topology.image_shifts`) and the wound's cycle unwrapped by minimum images.
 """
 
 from __future__ import annotations
@@ -38,16 +41,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..physics import AbstractTension
+from ..topology.internal import PERIODIC_FIELDS, image_shifts
 from ._stars import answer_star
-
-__all__ = [
-    "FixedStepConfig",
-    "RoundState",
-    "clip_floor",
-    "fixed_step_round",
-    "step_error",
-    "tension_values",
-]
 
 
 class RoundState(eqx.Module):
@@ -143,6 +138,19 @@ class _Batch:
         self.t1_ok = col(topo["t1_ok"])
         self.star_left, self.star_right = col(topo["star_left"]), col(topo["star_right"])
         self.watch_left, self.watch_right = col(topo["watch_left"]), col(topo["watch_right"])
+        # A periodic batch: the edges' image shifts `(E, 2, B)` (`(E, 2, 1)` shared) and the
+        # box `(1, 2, B)`; `None` for fixed rings.
+        self.images = self.box = None
+        if topo.get("box") is not None:
+            shifts = image_shifts(
+                topo["offsets"], topo["frame_left"], topo["frame_right"], topo["box"]
+            )
+            if cfg.shared:
+                self.images = tuple(v[:, :, None] for v in shifts)
+                self.box = topo["box"][None, :, None]
+            else:
+                self.images = tuple(jnp.transpose(v, (1, 2, 0)) for v in shifts)
+                self.box = topo["box"].T[None]
 
     def with_stars(self, star_left, star_right) -> _Batch:
         """This batch with other star weights `(E, B)` (the round's own, in its loop)."""
@@ -201,19 +209,28 @@ def _cross(p, q):
 
 
 class _Geometry(NamedTuple):
-    a: jax.Array  # (E, 2, B) start vertices of the edges
+    a: jax.Array  # (E, 2, B) start vertices of the edges (corners of their left faces)
     b: jax.Array  # (E, 2, B) end vertices
-    cross: jax.Array  # (E, B) shoelace term a x b
+    cross: jax.Array  # (E, B) shoelace term a x b (left face)
     d: jax.Array  # (E, 2, B) b - a
     l2: jax.Array  # (E, B) squared lengths
+    cross_r: jax.Array  # (E, B) the right face's shoelace term (-cross with a fixed ring)
+    right: jax.Array | None  # (E, 2, B) the right face's corners less the left's (periodic)
 
 
 def _geometry(bt: _Batch, y) -> _Geometry:
     # Both ends in one gather: under `jax.grad` its transpose is one scatter into the vertices.
     ab = bt.at(y, jnp.concatenate([bt.e0, bt.e1]))
     a, b = ab[: bt.e0.shape[0]], ab[bt.e0.shape[0] :]
+    right = None
+    if bt.images is not None:  # the corners of the faces' unwrapped outlines
+        start, end, right = bt.images
+        a, b = a + start, b + end
     d = b - a
-    return _Geometry(a, b, _cross(a, b), d, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    cross = _cross(a, b)
+    # The right face's corners are the left's shifted by `right`: (b + s) x (a + s).
+    cross_r = -cross if right is None else -cross + _cross(d, right)
+    return _Geometry(a, b, cross, d, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1], cross_r, right)
 
 
 def _energy(bt: _Batch, y, par):
@@ -225,9 +242,11 @@ def _energy(bt: _Batch, y, par):
     c = cfg.n_cells
     g = _geometry(bt, y)
     ln, _ = _sqrt0(g.l2)
-    rows_l, rows_r = [g.cross, ln], [-g.cross, ln]
+    rows_l, rows_r = [g.cross, ln], [g.cross_r, ln]
     if cfg.watch_folds:  # the faces' star points ride along in the same scatter
         a, b = jax.lax.stop_gradient(g.a), jax.lax.stop_gradient(g.b)
+        if g.right is not None:  # the right face's corner
+            b = b + g.right
         rows_l += [bt.star_left * a[:, 0], bt.star_left * a[:, 1]]
         rows_r += [bt.star_right * b[:, 0], bt.star_right * b[:, 1]]
     sums = bt.to_faces(jnp.stack(rows_l, axis=1), jnp.stack(rows_r, axis=1))
@@ -264,7 +283,7 @@ def _step(bt: _Batch, y, par, levels, l_min):
         at_l, at_r = bt.of_faces(stars)
         d = g.d
         tri_l = g.cross - (at_l[:, 0] * d[:, 1] - at_l[:, 1] * d[:, 0])
-        tri_r = -g.cross + (at_r[:, 0] * d[:, 1] - at_r[:, 1] * d[:, 0])
+        tri_r = g.cross_r + (at_r[:, 0] * d[:, 1] - at_r[:, 1] * d[:, 0])
         ok = g.l2 > 0
         signs[2] = jnp.minimum(
             jnp.min(jnp.where(bt.watch_left & ok, tri_l, jnp.inf), axis=0),
@@ -274,9 +293,16 @@ def _step(bt: _Batch, y, par, levels, l_min):
 
 
 def _wound(bt: _Batch, y):
-    """The wound's vertex cycle `(W, 2, B)` and the next vertex of each."""
+    """The wound's vertex cycle `(W, 2, B)` and the next vertex of each (periodic: its corners
+    relative to the first, unwrapped by minimum images, `vmjax.physics.wound_corners`)."""
     p = bt.at(y, bt.wound)
-    return p, jnp.roll(p, -1, axis=0)
+    if bt.box is None:
+        return p, jnp.roll(p, -1, axis=0)
+    L = bt.box
+    step = jnp.roll(p, -1, axis=0) - p
+    step = step - L * jnp.round(step / jnp.where(L > 0, L, 1.0))
+    rel = jnp.cumsum(step, axis=0) - step
+    return rel, rel + step
 
 
 def _wound_measures(bt: _Batch, p, q):
@@ -481,7 +507,7 @@ class _Round:
                 c["t_prev"][idx],
                 c["t"][idx],
                 st.t_end[idx],
-                {key: self.topo[key][idx] for key in _STAR_FIELDS},
+                {key: self.topo[key][idx] for key in _star_fields(self.topo)},
                 c["star_l"][:, idx].T,
                 c["star_r"][:, idx].T,
                 tuple(v[idx] for v in self.levels),
@@ -524,6 +550,11 @@ class _Round:
 _STAR_FIELDS = (
     "edges", "left", "right", "t1_ok", "wound", "wound_scale", "watch_left", "watch_right",
 )  # fmt: skip
+
+
+def _star_fields(topo: dict) -> tuple[str, ...]:
+    """`_STAR_FIELDS`, and the `PERIODIC_FIELDS` of a periodic batch."""
+    return _STAR_FIELDS + (PERIODIC_FIELDS if topo.get("box") is not None else ())
 
 
 def step_error(forces, y1, y0, h):

@@ -18,8 +18,6 @@ from ..mesh import Tissue, hexagonal_tissue, load_tissue, make_wound, voronoi_ti
 from ..physics import Params
 from ._grid import NamedTissue
 
-__all__ = ["DOMAIN_OF", "NetworkSpec", "build_networks"]
-
 #: Each field's argument in `vmjax._domains.DOMAINS` (its domain, default and doc).
 DOMAIN_OF = dict(
     rows="rows",

@@ -7,8 +7,6 @@ from typing import Any
 import equinox as eqx
 import numpy as np
 
-__all__ = ["COLUMNS", "SweepResult"]
-
 #: Columns of `runs.csv` / `SweepResult.table`, in order.
 COLUMNS = (
     "run",

@@ -16,19 +16,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..dynamics import SegmentConfig, segment_impl
+from ..dynamics.internal import SegmentConfig, segment_impl
 from ..physics import Params
 from ..topology import TOPOLOGY_FIELDS, Topology
 from ._kernel import FixedStepConfig, RoundState, fixed_step_round
-
-__all__ = [
-    "Packing",
-    "ROUND_OUTPUTS",
-    "batch_sharding",
-    "fixed_round_fn",
-    "replicated",
-    "round_fn",
-]
 
 #: The outputs of a (`vmap`) round that the host reads, per member.
 ROUND_OUTPUTS = ("t_end", "y", "obs", "obs_end", "mask", "result", "ok", "budget", "n_steps")
@@ -60,19 +51,22 @@ def _sharded(fn, devices, in_specs):
 # A handful of configurations per process at most (one per solver, capacity and layout); the
 # bound keeps a long-lived process that sweeps many setups from holding every compilation.
 @functools.lru_cache(maxsize=16)
-def round_fn(cfg: SegmentConfig, n_cells: int, devices: tuple, shared: bool):
+def round_fn(
+    cfg: SegmentConfig, n_cells: int, devices: tuple, shared: bool, fields=TOPOLOGY_FIELDS
+):
     """The jitted round of an adaptive solver: vmap of one member's segment.
 
     With `shared`, one topology (unbatched) serves every member, and the forces take the
-    faster batch-last layout (`vmjax.physics.shared_forces`).
+    faster batch-last layout (`vmjax.physics.internal.shared_forces`).
 
     The returned function takes `(l_min, ts, topology_leaves, y0, state)`, the last two (and
-    the topology unless `shared`) batched over the slots (`state` a `RoundState`), and returns
-    the `ROUND_OUTPUTS`.
+    the topology unless `shared`) batched over the slots (`state` a `RoundState`; the leaves
+    those of `fields`, with the image offsets of a periodic batch), and returns the
+    `ROUND_OUTPUTS`.
     """
 
     def batch(l_min, ts, topo_leaves, y0, state):
-        topo = Topology(**dict(zip(TOPOLOGY_FIELDS, topo_leaves)), n_cells=n_cells)
+        topo = Topology(**dict(zip(fields, topo_leaves)), n_cells=n_cells)
         f = jax.vmap(
             lambda tp, y, st: _member_segment(cfg, l_min, ts, y, tp, st),
             in_axes=(None if shared else 0, 0, 0),

@@ -19,30 +19,15 @@ import jax
 import numpy as np
 
 from .._results import RESULTS, Outcome
-from ..dynamics import (
-    MAX_REFINEMENTS,
-    OutcomeState,
-    RunOptions,
-    after_segment,
-    check_folds,
-    watch_exceeded,
-)
-from ..physics import AbstractTension, PiecewiseLinear, Ramp, tension_settled
-from ..topology import TOPOLOGY_FIELDS, Capacity, Network, TopologyError, pad_to, remodel
+from ..dynamics import MAX_REFINEMENTS, RunOptions
+from ..dynamics.internal import OutcomeState, after_segment, check_folds, watch_exceeded
+from ..physics import AbstractTension, PiecewiseLinear, Ramp
+from ..physics.internal import tension_settled
+from ..topology import TOPOLOGY_FIELDS, Capacity, Network, TopologyError
+from ..topology.internal import PERIODIC_FIELDS, pad_to, remodel
 from ._events import locate_stop, record_track, wound_obs
 from ._grid import NamedTissue
 from ._kernel import RoundState, clip_floor
-
-__all__ = [
-    "Member",
-    "SlotPool",
-    "advance",
-    "advance_fixed",
-    "batch_capacity",
-    "batch_tension",
-    "new_member",
-    "template",
-]
 
 
 @dataclasses.dataclass
@@ -85,12 +70,14 @@ class Member:
 
 
 def batch_capacity(named: list[NamedTissue]) -> Capacity:
-    """The padded sizes that fit every tissue of a sweep."""
+    """The padded sizes that fit every tissue of a sweep (`periodic` if one of them is: the
+    fixed rings then carry zero image offsets)."""
     return Capacity(
         vertices=max(n.tissue.n_vertices for n in named),
         edges=max(int(Network(n.tissue).arrays()["n_edges"]) for n in named),
         cells=max(n.tissue.n_cells for n in named),
         wound=max(32, 2 * max(len(n.tissue.wound) for n in named)),
+        periodic=any(n.tissue.is_periodic for n in named),
     )
 
 
@@ -211,7 +198,9 @@ class SlotPool:
         self.n_slots, self.caps, self.opts = n_slots, caps, opts
         self.members: list[Member | None] = [None] * n_slots
         self.y = np.zeros((n_slots, 2, caps.vertices), dtype=np_dtype)
-        self.topo: dict = {k: None for k in TOPOLOGY_FIELDS}
+        #: The topology's fields (with the image offsets of periodic networks).
+        self.fields = TOPOLOGY_FIELDS + (PERIODIC_FIELDS if caps.periodic else ())
+        self.topo: dict = {k: None for k in self.fields}
 
         def full(v):
             return np.full(n_slots, v, dtype=np_dtype)
@@ -263,7 +252,7 @@ class SlotPool:
         if mem.arrays is None:
             mem.arrays = _padded(mem.net, mem.spec["t1"], self.caps, self.opts.np_dtype)
         a = mem.arrays
-        for k in TOPOLOGY_FIELDS:
+        for k in self.fields:
             if self.topo[k] is None:
                 shape = (self.n_slots,) + np.shape(a[k])
                 self.topo[k] = np.zeros(shape, dtype=np.asarray(a[k]).dtype)
@@ -347,7 +336,7 @@ class SlotPool:
         """Widen every slot to the capacity `caps` (another group's, after its wound grew)."""
         self.caps = caps
         self.wound_grown = True
-        self.topo = {k: None for k in TOPOLOGY_FIELDS}
+        self.topo = {k: None for k in self.fields}
         for j, m in enumerate(self.members):
             if m is not None:
                 if self.fixed:  # the members' positions are in the buffers
@@ -365,8 +354,8 @@ class SlotPool:
         active = self.active()
         shared = len({m.topo_id for m in active}) == 1 and active[0].topo_id[0] == "tissue"
         if shared:
-            return True, tuple(active[0].arrays[k] for k in TOPOLOGY_FIELDS)
-        return False, tuple(self.topo[k] for k in TOPOLOGY_FIELDS)
+            return True, tuple(active[0].arrays[k] for k in self.fields)
+        return False, tuple(self.topo[k] for k in self.fields)
 
 
 def advance(mem: Member, i: int, res: dict, t_grid: np.ndarray, opts: RunOptions) -> None:

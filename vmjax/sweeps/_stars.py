@@ -20,48 +20,47 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..topology import STAR_LENGTH_FLOOR, STAR_TOL, kernel_centre, least_norm_weights
-
-__all__ = ["MAX_SIDES", "answer_star"]
+from ..topology.internal import (
+    STAR_LENGTH_FLOOR,
+    STAR_TOL,
+    image_shifts,
+    kernel_centre,
+    least_norm_weights,
+)
+from ._events import cross, first_root
 
 #: The largest face the device answers for (its centre solves `n (n-1) (n-2) / 6` systems).
 MAX_SIDES = 12
 
 
-def _cross(p, q):
-    return p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]
+def _corners(x, e0, e1, images):
+    """The edges' ends at `x` `(V, 2)` as corners of their faces: `(a, b, ar, br)`, in the left
+    face's outline and the right face's (`vmjax.topology.edge_corners`; `images` the edges'
+    image shifts in a periodic network, else `None`)."""
+    a, b = x[e0], x[e1]
+    if images is None:
+        return a, b, a, b
+    start, end, right = images
+    a, b = a + start, b + end
+    return a, b, a + right, b + right
 
 
-def _first_root(c0, c1, c2):
-    """`vmjax.sweeps._events._first_root` in JAX: the smallest `s` in `(0, 1]` with
-    `c0 + c1 s + c2 s^2 = 0` where `c0 > 0`, else `inf`."""
-    disc = c1 * c1 - 4.0 * c2 * c0
-    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
-    q = -0.5 * (c1 + jnp.where(c1 >= 0, sq, -sq))
-    quad = (c2 != 0) & (disc >= 0)
-    r1 = jnp.where(quad, q / jnp.where(c2 != 0, c2, 1.0), jnp.inf)
-    r2 = jnp.where(quad & (q != 0), c0 / jnp.where(q != 0, q, 1.0), jnp.inf)
-    lin = jnp.where((c2 == 0) & (c1 < 0), -c0 / jnp.where(c1 != 0, c1, 1.0), jnp.inf)
-    roots = jnp.stack([r1, r2, lin])
-    roots = jnp.where((roots > 0) & (roots <= 1) & (c0 > 0)[None], roots, jnp.inf)
-    return jnp.min(roots, axis=0)
-
-
-def _stars(x, e0, e1, left, right, star_l, star_r, n_faces):
-    """The faces' star points `(F, 2)` at positions `x` `(V, 2)`."""
+def _stars(a, br, left, right, star_l, star_r, n_faces):
+    """The faces' star points `(F, 2)` from the edges' start corners in their left faces `a`
+    and end corners in their right faces `br`."""
     seg = jax.ops.segment_sum
-    return seg(star_l[:, None] * x[e0], left, num_segments=n_faces) + seg(
-        star_r[:, None] * x[e1], right, num_segments=n_faces
+    return seg(star_l[:, None] * a, left, num_segments=n_faces) + seg(
+        star_r[:, None] * br, right, num_segments=n_faces
     )
 
 
-def _margins(x, e0, e1, left, right, star_l, star_r, watch_l, watch_r, n_faces):
-    """Every face's star margin at `x` `(F,)` (`vmjax.topology.face_margins`)."""
+def _margins(x, e0, e1, left, right, star_l, star_r, watch_l, watch_r, n_faces, images=None):
+    """Every face's star margin at `x` `(F,)` (`vmjax.topology.internal.face_margins`)."""
     seg = jax.ops.segment_sum
-    a, b = x[e0], x[e1]
-    s = _stars(x, e0, e1, left, right, star_l, star_r, n_faces)
-    tri_l = _cross(a - s[left], b - s[left])
-    tri_r = _cross(b - s[right], a - s[right])
+    a, b, ar, br = _corners(x, e0, e1, images)
+    s = _stars(a, br, left, right, star_l, star_r, n_faces)
+    tri_l = cross(a - s[left], b - s[left])
+    tri_r = cross(br - s[right], ar - s[right])
     total = seg(jnp.abs(tri_l), left, num_segments=n_faces) + seg(
         jnp.abs(tri_r), right, num_segments=n_faces
     )
@@ -75,6 +74,21 @@ def _margins(x, e0, e1, left, right, star_l, star_r, watch_l, watch_r, n_faces):
     m_r = jnp.where(watch_r & ok, tri_r / jnp.where(den_r > 0, den_r, 1.0), jnp.inf)
     out = jnp.full(n_faces, jnp.inf, x.dtype)
     return out.at[left].min(m_l).at[right].min(m_r)
+
+
+def _wound_measure(x, topo, measure, images):
+    """The wound's area or perimeter at `x` (its cycle unwrapped by minimum images in a
+    periodic network)."""
+    w = x[topo["wound"]]
+    step = jnp.roll(w, -1, axis=0) - w
+    if images is not None:
+        L = topo["box"][None]
+        step = step - L * jnp.round(step / jnp.where(L > 0, L, 1.0))
+        w = jnp.cumsum(step, axis=0) - step
+    wn = w + step if images is not None else jnp.roll(w, -1, axis=0)
+    if measure == "area":
+        return 0.5 * jnp.sum(cross(w, wn))
+    return jnp.sum(jnp.sqrt(jnp.sum((wn - w) ** 2, axis=1))) * topo["wound_scale"]
 
 
 def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, measure, hit):
@@ -94,20 +108,25 @@ def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, meas
     left, right, n_c = topo["left"], topo["right"], topo["n_cells"]
     n_f = n_c + 2
     dtype = x0.dtype
-    # The crossing: the first root of every watched star triangle on the step's interpolant.
+    images = None
+    if topo.get("box") is not None:  # a periodic network: the faces' corners unwrapped
+        images = image_shifts(topo["offsets"], topo["frame_left"], topo["frame_right"], topo["box"])
+    # The crossing: the first root of every watched star triangle on the step's interpolant
+    # (the step's displacements `u` are the same in every image).
     u = x1 - x0
-    s0 = _stars(x0, e0, e1, left, right, star_l, star_r, n_f)
-    su = _stars(u, e0, e1, left, right, star_l, star_r, n_f)
-    a0, b0, ua, ub = x0[e0], x0[e1], u[e0], u[e1]
+    a0, b0, ar0, br0 = _corners(x0, e0, e1, images)
+    ua, ub = u[e0], u[e1]
+    s0 = _stars(a0, br0, left, right, star_l, star_r, n_f)
+    su = _stars(ua, ub, left, right, star_l, star_r, n_f)
     l2 = jnp.sum((b0 - a0) ** 2, axis=1)
     roots = []
     for side, first, second, uf, us, watch in (
         (left, a0, b0, ua, ub, topo["watch_left"]),
-        (right, b0, a0, ub, ua, topo["watch_right"]),
+        (right, br0, ar0, ub, ua, topo["watch_right"]),
     ):
         p0, p1 = first - s0[side], uf - su[side]
         q0, q1 = second - s0[side], us - su[side]
-        r = _first_root(_cross(p0, q0), _cross(p0, q1) + _cross(p1, q0), _cross(p1, q1))
+        r = first_root(cross(p0, q0), cross(p0, q1) + cross(p1, q0), cross(p1, q1), jnp)
         roots.append(jnp.min(jnp.where(watch & (l2 > 0), r, jnp.inf)))
     s = jnp.minimum(roots[0], roots[1])
     s = jnp.where(jnp.isfinite(s), s, 1.0).astype(dtype)
@@ -116,19 +135,16 @@ def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, meas
     x = x0 + c * (x1 - x0)
     # The conditions there (`_stop_mask`): the wound's levels and a T1 edge go to the host.
     close, opn, m0 = levels
-    w = x[topo["wound"]]
-    wn = jnp.roll(w, -1, axis=0)
-    if measure == "area":
-        m = 0.5 * jnp.sum(_cross(w, wn))
-    else:
-        m = jnp.sum(jnp.sqrt(jnp.sum((wn - w) ** 2, axis=1))) * topo["wound_scale"]
+    m = _wound_measure(x, topo, measure, images)
     other = ((m - close) / m0 <= hit) | ((opn - m) / m0 <= hit)
-    d = x[e1] - x[e0]
+    a, b, ar, br = _corners(x, e0, e1, images)
+    d = b - a
     l2 = jnp.min(jnp.where(topo["t1_ok"], jnp.sum(d * d, axis=1), jnp.inf))
     other |= (l2 - l_min * l_min) / (l_min * l_min) <= hit
     margins = _margins(
-        x, e0, e1, left, right, star_l, star_r, topo["watch_left"], topo["watch_right"], n_f
-    )[: n_c + 1]
+        x, e0, e1, left, right, star_l, star_r, topo["watch_left"], topo["watch_right"], n_f,
+        images,
+    )[: n_c + 1]  # fmt: skip
     fold = jnp.min(margins) <= hit
     suspects = margins <= STAR_TOL
     n_suspects = jnp.sum(suspects)
@@ -138,16 +154,17 @@ def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, meas
     rows = jnp.nonzero(mine, size=MAX_SIDES, fill_value=0)[0]
     valid = jnp.arange(MAX_SIDES) < jnp.sum(mine)
     fwd = left[rows] == f
-    start = jnp.where(fwd, e0[rows], e1[rows])
-    end = jnp.where(fwd, e1[rows], e0[rows])
-    pa, pb = x[start], x[end]
+    pa = jnp.where(fwd[:, None], a[rows], br[rows])  # the face's corners, edge by edge
+    pb = jnp.where(fwd[:, None], b[rows], ar[rows])
+    if images is not None:  # relative to a corner, as the host's `Network.outline(local=True)`
+        pa, pb = pa - pa[0], pb - pa[0]
     p, depth, found = kernel_centre(pa, pb, valid, jnp)
-    area = 0.5 * jnp.sum(jnp.where(valid, _cross(pa, pb), 0.0))
+    area = 0.5 * jnp.sum(jnp.where(valid, cross(pa, pb), 0.0))
     scale = jnp.sqrt(jnp.abs(area))
     # Star-shaped about p (every triangle positive: p is `depth` inside every edge's line) and
     # winding once around it: simple and counter-clockwise, as the host's exact check finds.
     ang = jnp.arctan2(
-        _cross(pa - p[None], pb - p[None]), jnp.sum((pa - p[None]) * (pb - p[None]), axis=1)
+        cross(pa - p[None], pb - p[None]), jnp.sum((pa - p[None]) * (pb - p[None]), axis=1)
     )
     once = jnp.sum(jnp.where(valid, ang, 0.0)) < 3.0 * jnp.pi
     star_shaped = found & (depth > 1e-3 * scale) & (area > 0) & once

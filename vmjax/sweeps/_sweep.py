@@ -30,17 +30,15 @@ from .. import theory
 from .._domains import DOMAINS, ArgumentError, check, check_params, require_memory, warn_if_long
 from .._results import Outcome
 from .._util import progress_bar
-from ..dynamics import RunOptions, SegmentConfig, final_outcome, with_run_options
+from ..dynamics import RunOptions
+from ..dynamics.internal import SegmentConfig, final_outcome, with_run_options
 from ..physics import AbstractTension
-from ..topology import TOPOLOGY_FIELDS
 from ._files import SweepWriter, columns, read_existing
 from ._grid import columns_of, expand_grid, grid_values, named_tissues, run_key, tissue_hash
 from ._kernel import FixedStepConfig
 from ._result import SweepResult
 from ._round import Packing, batch_sharding, fixed_round_fn, replicated, round_fn
 from ._slots import SlotPool, advance, advance_fixed, batch_capacity, new_member, template
-
-__all__ = ["sweep"]
 
 #: Fold-watch crossings the device answers per iteration and device (more stop for the host).
 DEVICE_STARS = 4
@@ -434,7 +432,7 @@ class _Runner:
         """One jitted round over every slot, then each member's output taken on the host."""
         pool, opts = self.pool, self.opts
         shared, leaves = pool.round_inputs()
-        fn = round_fn(self.cfg, pool.caps.cells, self.devices, shared)
+        fn = round_fn(self.cfg, pool.caps.cells, self.devices, shared, pool.fields)
         t = time.perf_counter()
         res = fn(np.asarray(opts.l_min, dtype=opts.np_dtype), self.j_ts, leaves, pool.y, pool.state)
         res = jax.device_get(res)
@@ -473,11 +471,11 @@ class _Runner:
         if shared:  # kept on the devices while the batch shares it
             key = (pool.active()[0].topo_id, pool.caps)
             if self.shared_topo.get(g, (None,))[0] != key:
-                topo = dict(zip(TOPOLOGY_FIELDS, leaves))
+                topo = dict(zip(pool.fields, leaves))
                 self.shared_topo[g] = (key, jax.device_put(topo, replicated(self.devices)))
             shared_topo = self.shared_topo[g][1]
         # The batched inputs travel packed, a few arrays (`Packing`).
-        inputs = (None if shared else dict(zip(TOPOLOGY_FIELDS, leaves)),) + (
+        inputs = (None if shared else dict(zip(pool.fields, leaves)),) + (
             pool.y,
             pool.state,
             pool.ctrl,

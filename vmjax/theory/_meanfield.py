@@ -173,6 +173,33 @@ def _areas_perimeters(x, starts, ends, owner, n_cells):
     return area, perimeter
 
 
+@functools.partial(jax.jit, static_argnames="n_cells")
+def _periodic_areas_perimeters(x, starts, ends, owner, first, length, n_cells):
+    def minimum_image(d):
+        return d - length * jnp.round(d / length)
+
+    d = minimum_image(x[ends] - x[starts])
+    w = minimum_image(x[starts] - x[first][owner])
+    cross = w[:, 0] * d[:, 1] - w[:, 1] * d[:, 0]
+    area = 0.5 * jax.ops.segment_sum(cross, owner, num_segments=n_cells)
+    perimeter = jax.ops.segment_sum(safe_norm(d), owner, num_segments=n_cells)
+    return area, perimeter
+
+
+def _check_box(box) -> tuple[float, float] | None:
+    if box is None:
+        return None
+    try:
+        vals = [float(b) for b in np.asarray(box, dtype=np.float64).reshape(-1)]
+    except (TypeError, ValueError, jax.errors.TracerArrayConversionError):
+        vals = []
+    if len(vals) != 2 or not all(np.isfinite(b) and b > 0 for b in vals):
+        raise ArgumentError(
+            "box", box, "must be None or (Lx, Ly), two positive numbers (static, not traced)"
+        )
+    return (vals[0], vals[1])
+
+
 def _check_vertices(vertices) -> jax.Array:
     x = v.as_float("vertices", vertices)
     if x.ndim != 2 or x.shape[-1] != 2:
@@ -194,7 +221,9 @@ def _check_areas(area, x):
     return area, x
 
 
-def tissue_rho(vertices: Any, cells: Sequence[Sequence[int]] | None = None) -> Float[Array, ""]:
+def tissue_rho(
+    vertices: Any, cells: Sequence[Sequence[int]] | None = None, *, box: Any = None
+) -> Float[Array, ""]:
     r"""The isoperimetric ratio of a given tissue: the mean over cells of $a_c / p_c^2$.
 
     $$\rho = \frac{1}{N} \sum_c \frac{a_c}{p_c^2}$$
@@ -204,12 +233,22 @@ def tissue_rho(vertices: Any, cells: Sequence[Sequence[int]] | None = None) -> F
     $p_{0,\mathrm{crit}} = \rho^{-1/2}$, 3.768 on average in the paper). The ratio is
     scale-free, so the vertices need not be in units of $\sqrt{A_0}$.
 
+    In a periodic box $(L_x, L_y)$ (`docs/periodic.md`) each cell is measured on its unwrapped
+    outline: with $\mathrm{mi}(d) = d - L\,\mathrm{round}(d/L)$ the minimum image, its edges
+    are $d_k = \mathrm{mi}(r_{k+1} - r_k)$, its vertices $w_k = \mathrm{mi}(r_k - r_0)$ relative
+    to its first vertex (the same outline, since a cell spans less than half the box), and
+    $a_c = \frac12 \sum_k w_k \times d_k$, $p_c = \sum_k |d_k|$.
+
     **Arguments:**
 
     - `vertices`: the vertex positions, a float array of shape `(V, 2)`; or any object with
-        `.vertices` and `.cells` attributes (a `Tissue`), in which case `cells` is omitted.
+        `.vertices` and `.cells` attributes (a `Tissue`), in which case `cells` is omitted and
+        its `.box`, if it has one, is the default of `box`.
     - `cells`: the cells, a list of counter-clockwise lists of vertex indices. The wound is not
         a cell and must not be listed.
+    - `box`: `None` (default: plain coordinates, a tissue with a fixed outer ring), or
+        `(Lx, Ly)`, two positive numbers (static: not traced), for a periodic tissue whose
+        vertices may lie anywhere (they are used modulo the box).
 
     **Returns:**
 
@@ -219,16 +258,25 @@ def tissue_rho(vertices: Any, cells: Sequence[Sequence[int]] | None = None) -> F
     **Raises:**
 
     - `vmjax.ArgumentError`: if the shapes are wrong, an index is out of range, a cell has
-        fewer than 3 vertices, a vertex is not finite, or a cell has non-positive (clockwise)
-        area.
+        fewer than 3 vertices, a vertex is not finite, a cell has non-positive (clockwise)
+        area, or `box` is not `None` or two positive numbers.
     """
     if cells is None:
         if not (hasattr(vertices, "vertices") and hasattr(vertices, "cells")):
             raise _cells_error("is required unless the first argument has `.vertices` and `.cells`")
+        if box is None:
+            box = getattr(vertices, "box", None)
         vertices, cells = vertices.vertices, vertices.cells
+    box = _check_box(box)
     x = _check_vertices(vertices)
     starts, ends, owner, n = _polygon_edges(cells, x.shape[0])
-    area, perimeter = _areas_perimeters(x, starts, ends, owner, n)
+    if box is None:
+        area, perimeter = _areas_perimeters(x, starts, ends, owner, n)
+    else:
+        # The first edge of each cell starts at the cell's first vertex.
+        first = starts[np.r_[0, np.flatnonzero(np.diff(owner)) + 1]]
+        length = jnp.asarray([box], dtype=x.dtype)  # (1, 2): broadcasts over the edges
+        area, perimeter = _periodic_areas_perimeters(x, starts, ends, owner, first, length, n)
     area, x = _check_areas(area, x)
     return jnp.mean(area / perimeter**2)
 

@@ -1,34 +1,28 @@
 """Topology: padded fixed-capacity arrays of a network, and the host network that changes them.
 
-- `Topology` (device arrays consumed by the jitted energy and events), `Capacity`, `allocate`
-  (arrays of a face list at given capacities), `pad_to` (widen to a batch's capacities),
-  `tissue_topology`, `edge_table`, `wound_cycle`;
+- `Topology` (device arrays consumed by the jitted energy and events; `TOPOLOGY_FIELDS`),
+  `Capacity`, `tissue_topology`;
 - `Network`: the mutable host network between jitted segments, with `t1` (neighbour
-  exchange) and `collapse_wound` (the wound's T2-like removal), `remodel` (every pending change
-  at once), `t1_eligible` (the one rule for which edges may change) and `t1_positions`;
-  failures raise `TopologyError`;
-- the fold watch: `Network.fold_check` with `face_margins`, `polygon_problem` and
-  `kernel_weights` (star points of the faces that the jitted events watch: the Chebyshev centre
-  of a face's kernel, `kernel_centre`, as `least_norm_weights` of its vertices; numpy or JAX).
+  exchange), `collapse_wound` (the wound's T2-like removal) and `fold_check`, and
+  `t1_positions`; failures raise `TopologyError`.
+
+Internal (`vmjax.topology.internal`): the padded arrays (`allocate`, `pad_to`, `wound_cycle`,
+the periodic image offsets and frames of `docs/periodic.md`), the one T1 rule (`t1_eligible`,
+`remodel`) and the fold watch's star points (`face_margins`, `polygon_problem`,
+`kernel_weights`, `kernel_centre`, `least_norm_weights`).
 """
 
 from ._arrays import TOPOLOGY_FIELDS as TOPOLOGY_FIELDS
 from ._arrays import Capacity as Capacity
 from ._arrays import Topology as Topology
-from ._arrays import allocate as allocate
-from ._arrays import edge_table as edge_table
-from ._arrays import pad_to as pad_to
 from ._arrays import tissue_topology as tissue_topology
-from ._arrays import wound_cycle as wound_cycle
-from ._folds import STAR_LENGTH_FLOOR as STAR_LENGTH_FLOOR
-from ._folds import STAR_TOL as STAR_TOL
-from ._folds import face_margins as face_margins
-from ._folds import kernel_centre as kernel_centre
-from ._folds import kernel_weights as kernel_weights
-from ._folds import least_norm_weights as least_norm_weights
-from ._folds import polygon_problem as polygon_problem
 from ._network import Network as Network
 from ._network import TopologyError as TopologyError
-from ._network import remodel as remodel
-from ._network import t1_eligible as t1_eligible
 from ._network import t1_positions as t1_positions
+
+
+# Internals (`vmjax.topology.internal`) under their old names here, with a warning.
+def __getattr__(name):
+    from .._util import moved_to_internal
+
+    return moved_to_internal(__name__, name)

@@ -7,6 +7,13 @@ wound `C`, and a dummy face `C + 1` that absorbs padding and the exterior of the
 wound's own vertex cycle is kept too (`Topology.wound`), for the cheap wound measures that the
 events watch.
 
+A periodic network (`docs/periodic.md`) has four more arrays (`PERIODIC_FIELDS`; `None` in a
+fixed-ring topology, whose code path is then the plain one): each edge's integer image offset
+`n` (the edge `a -> b` is `r_b + n * L - r_a`), and the image of its start vertex in the
+unwrapped outline of its left face and of its end vertex in that of its right face (`frame_left`,
+`frame_right`), with the box `L = (Lx, Ly)`. `image_shifts` turns them into the shifts of the edge
+ends that every measure of a face uses (numpy or JAX).
+
 A T1 changes the values of these arrays, never their shapes, so it does not recompile; only an
 explicit change of capacity does (as in jax-md's `partition.allocate` / `update`): `allocate`
 builds the arrays of a face list at given capacities, `pad_to` widens them to a batch's.
@@ -20,17 +27,6 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
-
-__all__ = [
-    "Capacity",
-    "Topology",
-    "TOPOLOGY_FIELDS",
-    "allocate",
-    "edge_table",
-    "pad_to",
-    "tissue_topology",
-    "wound_cycle",
-]
 
 #: The array fields of a `Topology`, in order (its PyTree leaves).
 TOPOLOGY_FIELDS = (
@@ -49,19 +45,32 @@ TOPOLOGY_FIELDS = (
     "watch_right",
 )
 
+#: The array fields of a periodic topology, after the `TOPOLOGY_FIELDS` (absent, `None`, in a
+#: fixed-ring one).
+PERIODIC_FIELDS = ("offsets", "frame_left", "frame_right", "box")
+
+
+def topology_fields(arrays) -> tuple[str, ...]:
+    """The fields of the padded `arrays` (a mapping or a `Topology`): the `TOPOLOGY_FIELDS`,
+    and the `PERIODIC_FIELDS` when they hold a periodic network."""
+    get = arrays.get if isinstance(arrays, dict) else lambda k: getattr(arrays, k, None)
+    return TOPOLOGY_FIELDS + (PERIODIC_FIELDS if get("box") is not None else ())
+
 
 class Capacity(NamedTuple):
     """Padded sizes of a topology (hashable: part of a compilation's identity).
 
     **Fields:** `vertices`, `edges`, `cells` and `wound` (the length of the padded wound cycle).
     `None` for `edges` or `wound` means "exactly what the network needs, at least 32 for the
-    wound".
+    wound". `periodic`: the arrays have the `PERIODIC_FIELDS` (a periodic network's, or zeros
+    for a fixed ring batched with periodic ones).
     """
 
     vertices: int | None = None
     edges: int | None = None
     cells: int | None = None
     wound: int | None = None
+    periodic: bool = False
 
     def fits_wound(self, n_sides: int) -> bool:
         return self.wound is None or n_sides <= self.wound
@@ -88,6 +97,12 @@ class Topology(eqx.Module):
       left face, `b` for the right) in its face's star point (`vmjax.physics.star_margin`).
     - `watch_left`, `watch_right`: `(E_cap,)` bool, whether that face's star margin is watched.
     - `n_cells`: static number of cells C.
+    - periodic networks only (`None` otherwise; `docs/periodic.md`): `offsets` `(E_cap, 2)` int32,
+      the edge's integer image offset n (the edge `a -> b` is `r_b + n * box - r_a`);
+      `frame_left` `(E_cap, 2)` int32, the image of `a` in the unwrapped outline of the left
+      face (its corner there is `r_a + frame_left * box`); `frame_right`, the image of `b` in
+      the right face's outline; `box` `(2,)` the box `(Lx, Ly)` (zeros for a fixed ring batched
+      with periodic networks).
     """
 
     edges: Int[Array, "E 2"]
@@ -104,6 +119,15 @@ class Topology(eqx.Module):
     watch_left: Bool[Array, " E"]
     watch_right: Bool[Array, " E"]
     n_cells: int = eqx.field(static=True)
+    offsets: Int[Array, "E 2"] | None = None
+    frame_left: Int[Array, "E 2"] | None = None
+    frame_right: Int[Array, "E 2"] | None = None
+    box: Float[Array, " 2"] | None = None
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the arrays hold image offsets (a periodic network; static)."""
+        return self.box is not None
 
     @property
     def n_faces(self) -> int:
@@ -122,7 +146,8 @@ class Topology(eqx.Module):
         its own call, which avoids one dispatch per array on the host loop's hot path.
         """
         conv = jnp.asarray if device else np.asarray
-        return cls(**{k: conv(arrays[k]) for k in TOPOLOGY_FIELDS}, n_cells=n_cells)
+        fields = topology_fields(arrays)
+        return cls(**{k: conv(arrays[k]) for k in fields}, n_cells=n_cells)
 
 
 def edge_table(faces: list[list[int]]) -> dict[tuple[int, int], list[int]]:
@@ -166,6 +191,66 @@ def _directed_edges(faces: list[list[int]]):
     return a, a[nxt], face, sizes
 
 
+def image_shifts(offsets, frame_left, frame_right, box):
+    r"""The image shifts of every edge's ends in the unwrapped outlines of its two faces.
+
+    For the edge `a -> b` with image offset `n`, start frame `m_l` in its left face and end frame
+    `m_r` in its right face (`Topology`), the left face's corners are `r_a + m_l L` and
+    `r_b + (m_l + n) L` and the right face's are those plus `(m_r - m_l - n) L`:
+
+        start = m_l L,    end = (m_l + n) L,    right = (m_r - m_l - n) L
+
+    (`L` the box, per axis). Every measure of a periodic face (area, perimeter, star point)
+    is taken on these corners. Numpy or JAX arrays, with any leading batch axes on all four
+    (the box then `(..., 2)`).
+
+    **Returns:** `(start, end, right)`, float arrays of the shape of `offsets` `(..., E, 2)`.
+    """
+    L = box[..., None, :]
+    fl = frame_left.astype(L.dtype)
+    n = offsets.astype(L.dtype)
+    return fl * L, (fl + n) * L, (frame_right.astype(L.dtype) - fl - n) * L
+
+
+def edge_corners(x: np.ndarray, arrays: dict, n: int | None = None):
+    """The first `n` edges' ends at positions `x` `(V, 2)` as corners of their faces (host,
+    numpy): `(a, b, ar, br)`, each `(n, 2)`, the start and end in the left face's outline and
+    in the right face's (the same positions with a fixed ring; `image_shifts`). `n` defaults
+    to the real edges (`arrays["n_edges"]`)."""
+    n = int(arrays["n_edges"]) if n is None else n
+    e = arrays["edges"][:n]
+    a, b = x[e[:, 0]], x[e[:, 1]]
+    if "box" not in arrays:
+        return a, b, a, b
+    start, end, right = image_shifts(
+        arrays["offsets"][:n], arrays["frame_left"][:n], arrays["frame_right"][:n],
+        np.asarray(arrays["box"], dtype=np.float64),
+    )  # fmt: skip
+    a, b = a + start, b + end
+    return a, b, a + right, b + right
+
+
+def edge_offsets(x: np.ndarray, edges: np.ndarray, box) -> np.ndarray:
+    """The integer image offsets `(E, 2)` of edges `(E, 2)` (`a -> b`) at positions `x`
+    `(V, 2)` in the periodic `box`, by the minimum image: `n = -round((r_b - r_a) / L)`
+    (`vmjax.mesh.image_offsets`; every edge shorter than half the box)."""
+    L = np.asarray(box, dtype=np.float64)
+    d = x[edges[:, 1]] - x[edges[:, 0]]
+    return (-np.round(d / L)).astype(np.int32)
+
+
+def face_frames(n_dir: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The frame of every directed edge's start vertex in its face's unwrapped outline: the
+    sum of the offsets `n_dir` `(D, 2)` of the face's earlier edges (faces laid out one after
+    the other, `sizes` long; each face's first vertex has frame 0)."""
+    if n_dir.size == 0:
+        return np.zeros((0, 2), dtype=np.int32)
+    before = np.cumsum(n_dir, axis=0) - n_dir
+    start = np.cumsum(sizes) - sizes
+    base = np.repeat(before[np.minimum(start, len(n_dir) - 1)], sizes, axis=0)
+    return (before - base).astype(np.int32)
+
+
 def allocate(
     faces: list[list[int]],
     n_cells: int,
@@ -176,6 +261,8 @@ def allocate(
     dtype=np.float64,
     star: dict | None = None,
     unwatched=frozenset(),
+    box=None,
+    offsets=None,
 ) -> dict[str, np.ndarray]:
     """Host-side construction of the padded arrays (numpy, vectorised) of a face list.
 
@@ -185,7 +272,14 @@ def allocate(
     of its star point (one per vertex, in the face's order; default the vertex average), and
     the faces in `unwatched` have no star margin (`vmjax.topology` fold watch).
 
-    **Returns:** a dict with the `TOPOLOGY_FIELDS` and `n_edges` (the number of real edges).
+    A periodic network has its `box` `(Lx, Ly)` and `offsets`: a mapping from an edge
+    `(a, b)`, `a < b`, to its integer image offset `(nx, ny)` (the edge `a -> b` is
+    `r_b + n * box - r_a`), or a function of the edges `(E, 2)` that returns them `(E, 2)`.
+    With `capacity.periodic` and no box (a fixed ring batched with periodic networks) the
+    `PERIODIC_FIELDS` are zeros.
+
+    **Returns:** a dict with the `TOPOLOGY_FIELDS` (and the `PERIODIC_FIELDS` of a periodic
+    network) and `n_edges` (the number of real edges).
 
     **Raises:** `ValueError` if the network needs more edges or wound sides than `capacity`.
     """
@@ -241,6 +335,8 @@ def allocate(
         watch_right=watch_right,
         n_edges=np.asarray(n_edges),
     )
+    if box is not None or capacity.periodic:
+        out.update(_periodic_arrays(edges[:n_edges], e_cap, inv, fwd, sizes, box, offsets, dtype))
     if t1_ok_fn is not None and n_edges:
         # Up to three faces per vertex (more only at non-3-valent vertices, never remodelled).
         deg = np.bincount(a, minlength=n_v)
@@ -250,6 +346,26 @@ def allocate(
         vf[a[order], rank] = face[order]
         out["t1_ok"][:n_edges] = t1_ok_fn(out, sizes, vf, deg)
     return out
+
+
+def _periodic_arrays(edges, e_cap, inv, fwd, sizes, box, offsets, dtype) -> dict:
+    """The `PERIODIC_FIELDS` of `allocate`: the unique edges' offsets (from `offsets`, zeros
+    without a box) and their start frames in the left and right faces."""
+    n_edges = len(edges)
+    off = np.zeros((e_cap, 2), dtype=np.int32)
+    if box is not None and n_edges:
+        if callable(offsets):
+            off[:n_edges] = offsets(edges)
+        else:
+            off[:n_edges] = [offsets[(int(p), int(q))] for p, q in edges]
+    n_dir = np.where(fwd[:, None], off[inv], -off[inv])
+    frames = face_frames(n_dir, sizes)
+    frame_left = np.zeros((e_cap, 2), dtype=np.int32)
+    frame_right = np.zeros((e_cap, 2), dtype=np.int32)
+    frame_left[inv[fwd]] = frames[fwd]
+    frame_right[inv[~fwd]] = frames[~fwd]
+    L = np.zeros(2) if box is None else np.asarray(box, dtype=np.float64)
+    return dict(offsets=off, frame_left=frame_left, frame_right=frame_right, box=L.astype(dtype))
 
 
 def pad_to(arrays: dict, n_cells: int, capacity: Capacity) -> dict:
@@ -285,11 +401,17 @@ def pad_to(arrays: dict, n_cells: int, capacity: Capacity) -> dict:
         star_right=arrays["star_right"],
         watch_left=arrays["watch_left"],
         watch_right=arrays["watch_right"],
+        **{k: arrays[k] for k in PERIODIC_FIELDS if k in arrays},
     )
 
 
 def tissue_topology(tissue, dtype=np.float64, t1_ok_fn=None) -> Topology:
-    """`Topology` of a host `Tissue` (no T1 eligibility unless `t1_ok_fn` is given)."""
+    """`Topology` of a host `Tissue` (no T1 eligibility unless `t1_ok_fn` is given; a periodic
+    tissue's edges with their minimum-image offsets)."""
     faces = [list(c) for c in tissue.cells] + [list(tissue.wound)]
-    arrays = allocate(faces, tissue.n_cells, tissue.fixed, tissue.A0, t1_ok_fn, dtype=dtype)
+    box = tissue.box
+    arrays = allocate(
+        faces, tissue.n_cells, tissue.fixed, tissue.A0, t1_ok_fn, dtype=dtype, box=box,
+        offsets=None if box is None else lambda e: edge_offsets(tissue.vertices, e, box),
+    )  # fmt: skip
     return Topology.from_arrays(arrays, tissue.n_cells, device=True)

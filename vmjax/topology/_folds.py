@@ -16,18 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import polygon_area, polygon_is_simple
-
-__all__ = [
-    "face_star_margins",
-    "face_margins",
-    "kernel_centre",
-    "kernel_weights",
-    "least_norm_weights",
-    "polygon_problem",
-    "STAR_LENGTH_FLOOR",
-    "STAR_TOL",
-]
+from ..mesh.internal import polygon_area, polygon_is_simple
+from ._arrays import edge_corners
 
 #: A margin at or below this (relative) is treated as zero: the event stopped there.
 STAR_TOL = 1e-6
@@ -56,15 +46,15 @@ def face_star_margins(x: np.ndarray, face: list[int], weights: np.ndarray) -> fl
 
 def face_margins(x: np.ndarray, arrays: dict, n_faces: int) -> np.ndarray:
     """Every face's star margin at positions `x` `(V, 2)`, from its padded arrays (`+inf` for
-    a face with no watched edge): the host twin of `vmjax.physics.star_margins`."""
+    a face with no watched edge): the host twin of `vmjax.physics.star_margins` (on the faces'
+    unwrapped corners in a periodic network, `image_shifts`)."""
     ne = int(arrays["n_edges"])
-    e = arrays["edges"][:ne]
     left, right = arrays["left"][:ne], arrays["right"][:ne]
-    a, b = x[e[:, 0]], x[e[:, 1]]
+    a, b, ar, br = edge_corners(x, arrays, ne)  # (ar, br: in the right face's outline)
     wl, wr = arrays["star_left"][:ne], arrays["star_right"][:ne]
     s = np.stack(
         [
-            np.bincount(left, wl * a[:, i], n_faces) + np.bincount(right, wr * b[:, i], n_faces)
+            np.bincount(left, wl * a[:, i], n_faces) + np.bincount(right, wr * br[:, i], n_faces)
             for i in range(2)
         ],
         axis=1,
@@ -73,8 +63,8 @@ def face_margins(x: np.ndarray, arrays: dict, n_faces: int) -> np.ndarray:
     tri_l = (a[:, 0] - sl[:, 0]) * (b[:, 1] - sl[:, 1]) - (a[:, 1] - sl[:, 1]) * (
         b[:, 0] - sl[:, 0]
     )
-    tri_r = (b[:, 0] - sr[:, 0]) * (a[:, 1] - sr[:, 1]) - (b[:, 1] - sr[:, 1]) * (
-        a[:, 0] - sr[:, 0]
+    tri_r = (br[:, 0] - sr[:, 0]) * (ar[:, 1] - sr[:, 1]) - (br[:, 1] - sr[:, 1]) * (
+        ar[:, 0] - sr[:, 0]
     )
     total = np.bincount(left, np.abs(tri_l), n_faces) + np.bincount(right, np.abs(tri_r), n_faces)
     length = np.linalg.norm(b - a, axis=1)

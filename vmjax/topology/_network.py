@@ -4,7 +4,10 @@ The simulator keeps the topology here, as plain Python lists of faces (cells, th
 with the padded device arrays built once (`allocate`) and then updated in place: a T1 rewrites
 the handful of entries it changes (three edges' ends and faces, the eligibility, star weights and
 watch flags of the four faces around it, the wound's cycle), a new star point the entries of its
-face; the result equals a rebuild up to the order of the edges (tested). Every operation either
+face; the result equals a rebuild up to the order of the edges (tested). In a periodic network
+(`docs/periodic.md`) every edge keeps its integer image offset (`Network.offsets`): a T1 and the
+wound's collapse compose them along the edges they replace, and the faces' frames (the images of
+their corners in their unwrapped outlines) are rewritten with the faces. Every operation either
 succeeds and leaves a valid network or raises `TopologyError`; there are no status codes. Which
 edges may be remodelled is decided by one rule, `t1_eligible`, used both for the mask that the
 jitted events watch and by `Network.t1` itself.
@@ -16,10 +19,8 @@ import numpy as np
 
 from .._util import safe_sqrt
 from ..mesh import Tissue
-from ._arrays import Capacity, allocate, wound_cycle
+from ._arrays import Capacity, allocate, edge_offsets, face_frames, wound_cycle
 from ._folds import STAR_TOL, face_margins, kernel_weights, polygon_problem
-
-__all__ = ["Network", "TopologyError", "rim_vertices", "t1_eligible", "t1_positions", "remodel"]
 
 
 class TopologyError(RuntimeError):
@@ -79,6 +80,13 @@ class Network:
 
     Faces `0 .. C-1` are cells; face `C` is the wound (an empty list once it has closed).
 
+    A periodic network (`tissue.box` set) keeps its `box` and `offsets`, the integer image
+    offset `n` of every edge `(a, b)`, `a < b` (the edge `a -> b` is `r_b + n * box - r_a`),
+    taken from the tissue's minimum images and then changed only by the topology's operations:
+    the positions the network is given (`t1(x, ...)`, `fold_check(x)`, ...) are those of the
+    tissue moved continuously (a run's state, which is never wrapped into the box), for which
+    these offsets stay right.
+
     **Arguments:** the starting `Tissue`, and the `capacity` of its padded arrays (by default
     the edges it has at the first `arrays()` call and a wound of at least 32 sides; the wound
     capacity doubles when a T1 makes the wound outgrow it).
@@ -86,6 +94,10 @@ class Network:
 
     def __init__(self, tissue: Tissue, capacity: Capacity | None = None):
         self.n_cells = tissue.n_cells
+        self.box = tissue.box
+        self.offsets: dict[tuple[int, int], tuple[int, int]] = (
+            {} if tissue.box is None else _tissue_offsets(tissue)
+        )
         self.faces: list[list[int]] = [list(c) for c in tissue.cells] + [list(tissue.wound)]
         self._owned_faces: set | None = None  # after a `copy`: the face lists of our own
         self.fixed = np.array(tissue.fixed, dtype=bool)
@@ -93,6 +105,8 @@ class Network:
         self.n_wound_cells = tissue.n_wound_cells
         self.metadata = tissue.metadata  # immutable; passed through to every rebuilt tissue
         self.capacity = Capacity() if capacity is None else capacity
+        if self.box is not None:
+            self.capacity = self.capacity._replace(periodic=True)
         # The padded arrays (float64; `allocate` output), never changed once handed out: an
         # update writes a copy (`_writable`). `_cast` holds them in other precisions.
         self._arrays: dict | None = None
@@ -108,9 +122,6 @@ class Network:
         # {face: (its vertices, weights)}, and faces no point makes star-shaped.
         self.star: dict[int, tuple[tuple, np.ndarray]] = {}
         self.unwatched: dict[int, tuple] = {}
-        #: Edge rows whose entries changed since `take_changes` (a consumer's in-place copy);
-        #: `None` after a rebuild (every row).
-        self.changed_rows: set | None = None
 
     def copy(self) -> Network:
         """An independent copy (faces and fixed mask are not shared)."""
@@ -128,11 +139,13 @@ class Network:
         self._owned = False
         new.star = dict(self.star)
         new.unwatched = dict(self.unwatched)
-        new.changed_rows = None if self.changed_rows is None else set(self.changed_rows)
+        new.offsets = dict(self.offsets)
         return new
 
     def set_capacity(self, capacity: Capacity) -> None:
         """Pad the arrays to `capacity` from now on (e.g. a sweep's common capacity)."""
+        if self.box is not None:
+            capacity = capacity._replace(periodic=True)
         if capacity != self.capacity:
             self.capacity = capacity
             self._changed()
@@ -141,13 +154,39 @@ class Network:
     def wound(self) -> list[int]:
         return self.faces[self.n_cells]
 
+    def offset(self, a: int, b: int) -> np.ndarray:
+        """The integer image offset of the edge `a -> b` (zeros with a fixed ring)."""
+        if self.box is None:
+            return np.zeros(2, dtype=np.int64)
+        if a < b:
+            return np.asarray(self.offsets[(a, b)], dtype=np.int64)
+        return -np.asarray(self.offsets[(b, a)], dtype=np.int64)
+
+    def outline(self, x: np.ndarray, f: int, local: bool = False) -> np.ndarray:
+        """Face `f`'s corners `(n, 2)` at positions `x`: its vertices, unwrapped from the first
+        by the edges' image offsets in a periodic network; there, with `local`, relative to the
+        first corner (what is decided on them, e.g. a star point, then does not depend on
+        where the box's origin lies)."""
+        face = self.faces[f]
+        xy = x[face]
+        if self.box is None or not face:
+            return xy
+        n = np.array([self.offset(p, q) for p, q in zip(face, face[1:] + face[:1])])
+        shifts = np.concatenate([[[0, 0]], np.cumsum(n[:-1], axis=0)]) * np.asarray(self.box)
+        return (xy - xy[0] if local else xy) + shifts
+
     def wound_measures(self, x: np.ndarray) -> tuple[float, float]:
-        """Wound area and perimeter (units of sqrt(mean A0)) at positions `x`."""
+        """Wound area and perimeter (units of sqrt(mean A0)) at positions `x` (on the wound's
+        unwrapped outline in a periodic network)."""
         w = self.wound
         if not w:
             return 0.0, 0.0
-        p = x[w]
-        q = x[w[1:] + w[:1]]
+        if self.box is None:
+            p = x[w]
+            q = x[w[1:] + w[:1]]
+        else:  # relative to its first corner (the area then depends on edge vectors only)
+            p = self.outline(x, self.n_cells) - x[w[0]]
+            q = np.roll(p, -1, axis=0)
         area = 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
         d = q - p
         perim = float(np.sum(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])))
@@ -160,7 +199,19 @@ class Network:
             used[f] = True
         return used
 
+    def edge_vectors(self, x: np.ndarray) -> np.ndarray:
+        """The vectors `(n_edges, 2)` of the padded arrays' edges `a -> b` at positions `x`
+        (with their image offsets in a periodic network)."""
+        arrays = self.arrays()
+        e = arrays["edges"][: int(arrays["n_edges"])]
+        d = x[e[:, 1]] - x[e[:, 0]]
+        if self.box is not None:
+            d = d + arrays["offsets"][: len(e)] * np.asarray(self.box)
+        return d
+
     def to_tissue(self, vertices: np.ndarray) -> Tissue:
+        """The `Tissue` of the network at positions `vertices` (wrapped into the box if
+        periodic)."""
         return Tissue.create(
             np.array(vertices, dtype=np.float64),
             self.faces[: self.n_cells],
@@ -169,6 +220,7 @@ class Network:
             self.A0,
             self.n_wound_cells,
             self.metadata,
+            self.box,
         )
 
     # -------------------------------------------------------------- topology arrays
@@ -205,6 +257,8 @@ class Network:
             np.float64,
             star=star,
             unwatched=unwatched,
+            box=self.box,
+            offsets=self.offsets,
         )
         if self.capacity.edges is None or self.capacity.wound is None:
             self.capacity = self.capacity._replace(
@@ -227,7 +281,6 @@ class Network:
             e, out["left"][:ne].astype(np.int64), out["right"][:ne], self.n_cells, n_v
         )
         self._arrays, self._cast, self._owned = out, {}, True
-        self.changed_rows = None
 
     def _eligible(self, arrays, sizes, vf, deg) -> np.ndarray:
         return t1_eligible(arrays, sizes, vf, deg, self.fixed, self.n_cells)
@@ -236,7 +289,6 @@ class Network:
         """A change the in-place updates do not cover (the wound's collapse, a capacity): the
         arrays are rebuilt at the next `arrays()`."""
         self._arrays, self._cast = None, {}
-        self.changed_rows = None
 
     def _writable(self) -> dict:
         """The arrays, as a copy of our own to update (earlier ones stay as they were)."""
@@ -254,12 +306,6 @@ class Network:
             self.faces[k] = list(self.faces[k])
             self._owned_faces.add(k)
         return self.faces[k]
-
-    def take_changes(self) -> set | None:
-        """The edge rows changed since the last call (`None`: all of them, after a rebuild),
-        for a consumer that keeps a copy of the arrays up to date in place."""
-        rows, self.changed_rows = self.changed_rows, set()
-        return rows
 
     def _face_sides(self, f: int):
         """The rows and sides (`True`: left) of face `f`'s edges, in the face's order."""
@@ -291,6 +337,11 @@ class Network:
             arr["star_right"][rows[~left]] = w[~left]
             arr["watch_left"][rows[left]] = watched
             arr["watch_right"][rows[~left]] = watched
+            if "offsets" in arr:  # the face's frames (its first corner's is 0), as `allocate`
+                n = np.where(left[:, None], arr["offsets"][rows], -arr["offsets"][rows])
+                frames = face_frames(n, np.array([len(rows)]))
+                arr["frame_left"][rows[left]] = frames[left]
+                arr["frame_right"][rows[~left]] = frames[~left]
             if f == self.n_cells:
                 arr["wound"][:] = wound_cycle(self.faces[f], len(arr["wound"]))
         if not rows_all:
@@ -304,8 +355,6 @@ class Network:
             e[:, 0], e[:, 1], f1, f2, self._on_rim, self._sizes, face_sum, deg, self.fixed,
             self.n_cells,
         )  # fmt: skip
-        if self.changed_rows is not None:
-            self.changed_rows.update(int(r) for r in rows)
 
     def may_remodel(self, a: int, b: int) -> bool:
         """Whether edge `(a, b)` may undergo a T1 or collapse the wound (`t1_eligible`)."""
@@ -342,7 +391,7 @@ class Network:
             # Out of the watch for good (the dynamics must not depend on when this is called):
             # only checked, exactly.
             if tuple(self.faces[f]) == verts:
-                problem = polygon_problem(x[self.faces[f]]) if check_unwatched else None
+                problem = polygon_problem(self.outline(x, f, True)) if check_unwatched else None
                 if problem is not None:
                     problems.append((f, problem))
                 suspects.discard(f)
@@ -350,7 +399,7 @@ class Network:
             face = self.faces[f]
             if len(face) < 3:
                 continue
-            xy = x[face]
+            xy = self.outline(x, f, local=True)
             problem = polygon_problem(xy)
             w = kernel_weights(xy) if problem is None else None
             if problem is None and w is None:
@@ -394,6 +443,26 @@ class Network:
         return faces
 
     # -------------------------------------------------------------- operations
+    def _box_lengths(self) -> np.ndarray:
+        return np.zeros(2) if self.box is None else np.asarray(self.box, dtype=np.float64)
+
+    def _merge_offsets(self, keep: int, gone) -> None:
+        """The offsets after the vertices `gone` merge into `keep` (the wound's collapse): an
+        edge `r - z` becomes `keep - z`, with the offset of `keep -> r -> z`."""
+        to_r = {r: self.offset(keep, r) for r in gone}
+        merged = {}
+        for p, q in list(self.offsets):
+            if p not in gone and q not in gone:
+                continue
+            n = np.asarray(self.offsets.pop((p, q)), dtype=np.int64)
+            r, z, n_rz = (p, q, n) if p in gone else (q, p, -n)
+            if z == keep or z in gone:
+                continue  # an edge of the collapsed triangle
+            merged[(keep, z)] = to_r[r] + n_rz
+        for (p, q), n in merged.items():
+            n = n if p < q else -n
+            self.offsets[(min(p, q), max(p, q))] = (int(n[0]), int(n[1]))
+
     def is_wound_collapse(self, a: int, b: int) -> bool:
         w = self.wound
         return len(w) == 3 and a in w and b in w
@@ -449,15 +518,26 @@ class Network:
         ):
             arr["edges"][r] = ends
             arr["left"][r], arr["right"][r] = fwd, back
+        shift = None
+        if self.box is not None:
+            # The offsets compose along the edges replaced: u -> w is u -> v -> w, v -> z is
+            # v -> u -> z; u - v keeps its own (v stays in its image, below).
+            n_uv = self.offset(u, v)
+            n_uw, n_vz = n_uv + self.offset(v, w), self.offset(u, z) - n_uv
+            for old in ((min(v, w), max(v, w)), (min(u, z), max(u, z))):
+                del self.offsets[old]
+            for (p, q), n, r in (((u, w), n_uw, r_vw), ((v, z), n_vz, r_uz)):
+                n = n if p < q else -n
+                self.offsets[(min(p, q), max(p, q))] = (int(n[0]), int(n[1]))
+                arr["offsets"][r] = n
+            shift = n_uv * np.asarray(self.box)
         self._vf[u][self._vf[u] == f2] = gv
         self._vf[v][self._vf[v] == f1] = gu
         self._sizes[[f1, f2]] -= 1
         self._sizes[[gu, gv]] += 1
-        if self.changed_rows is not None:
-            self.changed_rows.update((r_vw, r_uz, row))
         self._refresh_faces((f1, f2, gu, gv))
         xu, xv = x[u].copy(), x[v].copy()
-        x[u], x[v] = t1_positions(xu, xv, l_new)
+        x[u], x[v] = t1_positions(xu, xv, l_new, shift)
         return u, v
 
     def collapse_wound(self, x: np.ndarray) -> list[int]:
@@ -472,7 +552,10 @@ class Network:
         if len(w) != 3:
             raise TopologyError(f"only a triangular wound collapses, this one has {len(w)} sides")
         keep, r1, r2 = w
-        centre = x[w].mean(axis=0)
+        # Its corners in the image of `keep` (in a periodic network, across the seam too).
+        shifts = [np.zeros(2, dtype=np.int64)] + [self.offset(keep, r) for r in (r1, r2)]
+        corners = x[w] + np.array(shifts) * self._box_lengths()
+        centre = corners.mean(axis=0)
         changed = {}
         for k in range(self.n_cells):
             f = self.faces[k]
@@ -485,6 +568,8 @@ class Network:
         # Commit only once every cell is known to stay valid: a refusal changes nothing.
         for k, out in changed.items():
             self.faces[k] = out
+        if self.box is not None:
+            self._merge_offsets(keep, (r1, r2))
         self.faces[self.n_cells] = []
         self._changed()
         x[keep] = centre
@@ -508,7 +593,7 @@ def remodel(net: Network, x: np.ndarray, l_min, l_new, t, events, ops) -> None:
         ne = int(arrays["n_edges"])
         e = arrays["edges"][:ne]
         ok = arrays["t1_ok"][:ne]
-        lengths = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
+        lengths = np.linalg.norm(net.edge_vectors(x), axis=1)
         # The event stops with the shortest edge at l_min to ~1e-10: include it.
         cand = np.flatnonzero(ok & (lengths < l_min * (1 + 1e-6)))
         if cand.size == 0:
@@ -526,17 +611,22 @@ def remodel(net: Network, x: np.ndarray, l_min, l_new, t, events, ops) -> None:
     raise TopologyError("T1s did not settle (more than 10000 at one time)")
 
 
-def t1_positions(xu, xv, l_new):
+def t1_positions(xu, xv, l_new, shift=None):
     """New positions of a T1's vertices: perpendicular to `v - u`, centred, `l_new` apart,
     `u` rotated a quarter turn counter-clockwise about the midpoint.
 
-    Works with numpy and with JAX arrays (the differentiable replay uses it); a zero-length edge,
-    which has no direction, falls back on the x axis with finite gradients (double `where`).
+    In a periodic network `shift` is the image shift of `v` seen from `u` (the edge's offset
+    times the box): the edge is `xv + shift - xu`, and `v`'s new position is returned in its
+    own image (shifted back), so that its other edges keep their offsets. Works with numpy and
+    with JAX arrays (the differentiable replay uses it); a zero-length edge, which has no
+    direction, falls back on the x axis with finite gradients (double `where`).
     """
     if isinstance(xu, np.ndarray) and isinstance(xv, np.ndarray):
         xp = np
     else:
         import jax.numpy as xp
+    if shift is not None:
+        xv = xv + shift
     m = 0.5 * (xu + xv)
     d = xv - xu
     d2 = d[0] * d[0] + d[1] * d[1]
@@ -545,4 +635,21 @@ def t1_positions(xu, xv, l_new):
     dx = xp.where(ok, d[0] / n, 1.0)
     dy = xp.where(ok, d[1] / n, 0.0)
     off = xp.stack([-dy, dx]) * (0.5 * l_new)
+    if shift is not None:
+        return m + off, m - off - shift
     return m + off, m - off
+
+
+def _tissue_offsets(tissue: Tissue) -> dict[tuple[int, int], tuple[int, int]]:
+    """The integer image offsets of a periodic tissue's edges `(a, b)`, `a < b` (minimum
+    images of its wrapped vertices)."""
+    pairs = {
+        (min(p, q), max(p, q))
+        for f in list(tissue.cells) + [tuple(tissue.wound)]
+        for p, q in zip(f, tuple(f[1:]) + tuple(f[:1]))
+    }
+    if not pairs:
+        return {}
+    e = np.array(sorted(pairs), dtype=np.int64)
+    n = edge_offsets(tissue.vertices, e, tissue.box)
+    return {(int(p), int(q)): (int(a), int(b)) for (p, q), (a, b) in zip(e, n)}

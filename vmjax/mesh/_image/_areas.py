@@ -11,8 +11,6 @@ import numpy as np
 
 from .._tissue import polygon_area, polygon_is_simple
 
-__all__ = ["AREA_TOL", "MAX_SHIFT", "match_areas"]
-
 #: How far (pixels) `match_areas` may move a vertex from its junction.
 MAX_SHIFT = 2.0
 #: A cell whose polygon misses its territory's area by more than this after `match_areas`

@@ -13,8 +13,6 @@ import numpy as np
 from ..._domains import ArgumentError
 from .._tissue import Tissue
 
-__all__ = ["pixels_to_tissue", "tissue_to_pixels"]
-
 
 def pixels_to_tissue(tissue: Tissue, points) -> np.ndarray:
     """Image points `(X, Y)` in pixels (X right, Y down from the top-left corner) to the

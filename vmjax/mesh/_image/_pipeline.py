@@ -31,8 +31,6 @@ from ._territories import territories
 from ._trace import Chain, trace
 from ._wound import apply_wound, check_wound
 
-__all__ = ["from_label_image", "from_skeleton"]
-
 #: The T1 threshold of `simulate` (0.05 / sqrt(pi)); a four-way junction is split into two
 #: three-way ones this far apart times `_SPLIT`, so that the first T1 check resolves it.
 _L_MIN = 0.05 / math.sqrt(math.pi)

@@ -12,8 +12,6 @@ from .._image_io import ImageError
 from .._tissue import polygon_area, polygon_is_simple
 from ._trace import Chain
 
-__all__ = ["build_cells", "number_vertices", "row_order"]
-
 
 def _polygons(chains, ncell):
     """Cell polygons as lists of `(vertex key, position)`, from the kept points of the chains.

@@ -11,8 +11,6 @@ from .._image_io import IMPORT_BYTES_PER_PIXEL, require_image_memory, require_im
 from .._tissue import MalformedNetworkError, Tissue
 from ._pipeline import from_label_image
 
-__all__ = ["from_pyvertexmodel"]
-
 #: Background pixels round the rendered cells, on each side.
 _MARGIN = 20
 

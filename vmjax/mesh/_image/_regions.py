@@ -13,8 +13,6 @@ import numpy as np
 
 from .._image_io import ImageError
 
-__all__ = ["Regions", "keep_largest_pieces", "regions_from_labels", "regions_from_skeleton"]
-
 
 class Regions:
     """What the two kinds of image share: candidate cells and the exterior, in pixels.

@@ -13,8 +13,6 @@ import numpy as np
 from .._image_io import ImageError
 from ._regions import Regions, keep_largest_pieces
 
-__all__ = ["territories"]
-
 
 def territories(skimage, regions: Regions, name: str):
     """Share every pixel out among the cells and the exterior, and clean the result.

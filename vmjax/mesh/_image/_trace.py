@@ -14,8 +14,6 @@ import numpy as np
 
 from .._image_io import ImageError
 
-__all__ = ["Chain", "trace"]
-
 # Lattice directions from a pixel corner (row, col): right, down, left, up.
 _STEP = ((0, 1), (1, 0), (0, -1), (-1, 0))
 # Unit vectors (row, col) from a corner towards the sectors (pixels) around it, in the order

@@ -11,8 +11,6 @@ from .._generators import cell_at, make_wound
 from .._tissue import Tissue
 from ._frame import pixels_to_tissue
 
-__all__ = ["apply_wound", "check_wound"]
-
 _KINDS = "a number of cells, a list of label ids or {'at': (X, Y), 'n_cells': n}"
 
 
