@@ -13,6 +13,10 @@ merit. Compile times are reported separately.
 segment), against the constant `lambda_W`, interleaved in the same run, per accepted step, with
 the default adaptive solver and with Euler at dt = 0.01 (the sweeps' fixed step). Target: at
 most 1.1x the constant tension's cost per step.
+
+`periodic` (issue 20): the same wound in the periodic hexagonal tissue of 224 cells (16 x 14,
+even rows) against the fixed ring's 225, interleaved in the same run, per accepted step.
+Target: at most 1.2x.
 """
 
 from __future__ import annotations
@@ -121,6 +125,7 @@ def main(argv=None):
         },
     }
     result["tension"] = _tension_case(vmjax, tissue, args)
+    result["periodic"] = _periodic_case(vmjax, tissue, params, args)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)
@@ -128,6 +133,8 @@ def main(argv=None):
     print(f"ratio vmjax/numba: median {result['ratio_median']:.3f}, min {result['ratio_min']:.3f}")
     for name, row in result["tension"]["solvers"].items():
         print(f"ramp / constant per step ({name}): median {row['ratio_per_step_median']:.3f}")
+    for name, row in result["periodic"]["solvers"].items():
+        print(f"periodic / fixed ring per step ({name}): median {row['ratio_per_step_median']:.3f}")
     return result
 
 
@@ -135,18 +142,27 @@ def _tension_case(vmjax, tissue, args):
     """Per-step cost of a ramped wound tension against the constant one (same run)."""
     ramp = vmjax.Ramp(0.0, 2.0 * args.lambda_w, 4.0, 1.0)
     cases = {
-        "constant": vmjax.Params(args.gamma, args.p0, args.lambda_w),
-        "ramp": vmjax.Params(args.gamma, args.p0, ramp),
+        "constant": (tissue, vmjax.Params(args.gamma, args.p0, args.lambda_w)),
+        "ramp": (tissue, vmjax.Params(args.gamma, args.p0, ramp)),
     }
     solvers = {"default": {}, "euler_dt0.01": {"solver": "euler", "dt": 0.01}}
+    return {
+        "ramp": {"lambda_0": 0.0, "lambda_1": 2.0 * args.lambda_w, "t_on": 4.0, "t_ramp": 1.0},
+        "solvers": _per_step_ab(vmjax, cases, args.repeat, solvers),
+        "target_ratio_per_step": 1.1,
+    }
+
+
+def _per_step_ab(vmjax, cases, repeat, solvers):
+    """Interleaved timings of `cases` `{name: (tissue, params)}`, per accepted step."""
     out = {}
     for sname, opts in solvers.items():
-        for params in cases.values():  # compile both first
+        for tissue, params in cases.values():  # compile every case first
             vmjax.simulate(tissue, params, 10.0, **opts)
         times = {k: [] for k in cases}
         res = {}
-        for _ in range(args.repeat):
-            for k, params in cases.items():
+        for _ in range(repeat):
+            for k, (tissue, params) in cases.items():
                 t0 = time.perf_counter()
                 res[k] = vmjax.simulate(tissue, params, 10.0, **opts)
                 times[k].append(time.perf_counter() - t0)
@@ -161,17 +177,22 @@ def _tension_case(vmjax, tissue, args):
                 "us_per_step_median": 1e6 * statistics.median(times[k]) / n,
                 "us_per_step_min": 1e6 * min(times[k]) / n,
             }
-        row["ratio_per_step_median"] = (
-            row["ramp"]["us_per_step_median"] / row["constant"]["us_per_step_median"]
-        )
-        row["ratio_per_step_min"] = (
-            row["ramp"]["us_per_step_min"] / row["constant"]["us_per_step_min"]
-        )
+        a, b = list(cases)
+        row["ratio_per_step_median"] = row[b]["us_per_step_median"] / row[a]["us_per_step_median"]
+        row["ratio_per_step_min"] = row[b]["us_per_step_min"] / row[a]["us_per_step_min"]
         out[sname] = row
+    return out
+
+
+def _periodic_case(vmjax, tissue, params, args):
+    """Per-step cost of the periodic 224-cell hexagonal wound against the fixed ring's."""
+    periodic = vmjax.make_wound(vmjax.hexagonal_tissue(16, 14, periodic=True), 1)
+    cases = {"fixed_ring": (tissue, params), "periodic": (periodic, params)}
+    solvers = {"default": {}, "euler_dt0.01": {"solver": "euler", "dt": 0.01}}
     return {
-        "ramp": {"lambda_0": 0.0, "lambda_1": 2.0 * args.lambda_w, "t_on": 4.0, "t_ramp": 1.0},
-        "solvers": out,
-        "target_ratio_per_step": 1.1,
+        "tissues": {"fixed_ring": "15 x 15 = 225 cells", "periodic": "16 x 14 = 224 cells"},
+        "solvers": _per_step_ab(vmjax, cases, args.repeat, solvers),
+        "target_ratio_per_step": 1.2,
     }
 
 

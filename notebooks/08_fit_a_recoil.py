@@ -34,6 +34,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import vmjax
@@ -118,7 +119,7 @@ figures = [plot_fit(fit), plot_comparison(fit), *(plot_profile(fit, n) for n in 
 out = os.environ.get("VMJAX_NOTEBOOK_OUT", "fit_a_recoil.png")
 board = Figure(figsize=(14, 11), layout="constrained")
 for k, f in enumerate(figures):
-    f.canvas.draw()
+    FigureCanvasAgg(f).draw()  # a figure made without pyplot has no pixel buffer until then
     ax = board.add_subplot(2, 2, k + 1)
     ax.imshow(np.asarray(f.canvas.buffer_rgba()))
     ax.axis("off")

@@ -48,8 +48,17 @@ def _inputs(folder) -> None:
     run = vmjax.simulate(tissue64, vmjax.Params(1.0, 3.55, 0.7), 5.0, rtol=1e-8, atol=1e-10)
     t = np.linspace(0.0, 0.95 * run.closure_time, 30)
     y = np.interp(t, run.t, run.wound_perimeter) * (1 + 0.01 * rng.standard_normal(30))
-    rows = "\n".join(f"{a!r},{b!r}" for a, b in zip(t, y))
+    rows = "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in zip(t, y))
     (folder / "curve.csv").write_text("t,perimeter\n" + rows + "\n")
+    # The laboratory curve: `notebooks/08_fit_a_recoil.py`'s (a ramp, seconds and um^2, 2% noise).
+    params = vmjax.Params(1.0, 3.5, vmjax.Ramp(0.0, 1.5, 0.5, 0.2))
+    run = vmjax.simulate(tissue64, params, 4.0, rtol=1e-10, atol=1e-12)
+    t = np.linspace(0.0, 0.95 * run.closure_time, 20)
+    exact = vmjax.simulate(tissue64, params, 4.0, rtol=1e-10, atol=1e-12, save_ts=t)
+    area = np.interp(t, exact.t, exact.wound_area) * 25.0
+    area = area * (1 + 0.02 * np.random.default_rng(1).standard_normal(area.size))
+    rows = "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in zip(t * 30.0, area))
+    (folder / "recoil.csv").write_text("t,area\n" + rows + "\n")
     for name, source in DATA.items():
         if source.exists():
             shutil.copy(source, folder / name)

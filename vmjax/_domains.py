@@ -385,6 +385,9 @@ DOMAINS: dict[str, Domain] = {
     "preferred_area": Domain(
         _CHOICE, choices=("mean", "own"), default="mean", why="A0 of a Voronoi network"
     ),
+    "periodic": Domain(
+        _BOOL, default=False, why="a periodic box instead of a fixed outer ring (hex: even rows)"
+    ),
     # ---- fits (`vmjax.fit`)
     "cell_area": Domain(_REAL, 0, 1e12, lo_open=True, why="mean cell area in the data's units^2"),
     "n_starts": Domain(_INT, 1, 1000, why="solves of a fit from different starts (best kept)"),

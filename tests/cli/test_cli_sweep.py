@@ -177,5 +177,6 @@ def test_cli_round_is_written_to_the_compilation_cache(tmp_path):
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     cached = os.listdir(tmp_path / "cache")
-    # The fixed-step round (the default Euler; `jit_batch` is the adaptive solvers' round).
-    assert any(name.startswith("jit_sweep_round") for name in cached), cached
+    # The fixed-step round (the default Euler; packed: the state in one array per dtype, so
+    # that a round is one transfer each way; `jit_batch` is the adaptive solvers' round).
+    assert any(name.startswith("jit_packed_round") for name in cached), cached

@@ -218,13 +218,14 @@ def test_no_retrace_when_the_t1_count_changes():
     n_start = int(vmjax.simulate(tissue, start, 5.0, rtol=1e-8, atol=1e-10).n_t1[-1])
     assert n_start != int(run.n_t1[-1])
     before = eqx.debug.get_num_traces(model_module.residuals)
+    # One start (no other is tried: a mean-field start's program would be another trace).
     res = vmjax.fit(data, tissue, fit=("p0", "lambda_w"), fixed=dict(gamma=1.0),
-                    start=dict(p0=3.65, lambda_w=0.5))  # fmt: skip
+                    start=dict(p0=3.65, lambda_w=0.5), max_starts=1)  # fmt: skip
     assert res.n_rerecords >= 1
     traced = eqx.debug.get_num_traces(model_module.residuals) - before
     assert traced == 1  # the model is compiled once; the solver calls it back
     vmjax.fit(data, tissue, fit=("p0", "lambda_w"), fixed=dict(gamma=1.0),
-              start=dict(p0=3.45, lambda_w=0.85))  # fmt: skip
+              start=dict(p0=3.45, lambda_w=0.85), max_starts=1)  # fmt: skip
     assert eqx.debug.get_num_traces(model_module.residuals) - before == traced
 
 

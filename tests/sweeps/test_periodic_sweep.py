@@ -49,10 +49,12 @@ def test_periodic_adaptive_sweep_equals_simulate(periodic_tissues):
     """An adaptive solver: each member keeps its own step; the rows equal `simulate`'s."""
     tissue = periodic_tissues[0].tissue
     grid = dict(p0=[3.6, 3.8], lambda_w=[0.6])
-    res = vmjax.sweep(tissue, grid, T_MAX, solver="bosh3", steps_per_round=4096, slots=2)
+    kw = dict(solver="bosh3", invalid_tissue="continue")  # p0 = 3.8 folds a cell
+    res = vmjax.sweep(tissue, grid, T_MAX, steps_per_round=4096, slots=2, **kw)
+    assert set(res.table["outcome"]) == {"closed"} and res.table["n_t1"].min() > 0
     for row in res.rows():
         params = vmjax.Params(row["gamma"], row["p0"], row["lambda_w"])
-        ref = vmjax.simulate(tissue, params, T_MAX, solver="bosh3")
+        ref = vmjax.simulate(tissue, params, T_MAX, **kw)
         assert row["outcome"] == ref.outcome and row["status"] == ref.status
         assert row["n_t1"] == int(ref.n_t1[-1])
         if ref.closure_time is not None:

@@ -14,6 +14,14 @@ from vmjax.topology.internal import kernel_weights
 EDGE_FIELDS = ("left", "right", "t1_ok", "star_left", "star_right", "watch_left", "watch_right")
 
 
+def eligible_t1_edges(net) -> list[tuple[int, int]]:
+    """The edges `(a, b)` of `net` that may undergo a T1 now (the wound's collapse left out)."""
+    arr = net.arrays()
+    ok = np.flatnonzero(arr["t1_ok"][: int(arr["n_edges"])])
+    edges = [tuple(map(int, arr["edges"][i])) for i in ok]
+    return [e for e in edges if not net.is_wound_collapse(*e)]
+
+
 def assert_equal_to_rebuild(net: Network) -> None:
     """`net`'s arrays equal those `allocate` builds from its face lists and star points."""
     got = net.arrays()
@@ -49,11 +57,7 @@ def _random_t1s(seed: int, n_t1: int, wound: int, with_stars: bool) -> int:
     kept = {k: v.copy() for k, v in before.items()}
     done = 0
     for _ in range(n_t1):
-        arr = net.arrays()
-        ne = int(arr["n_edges"])
-        ok = np.flatnonzero(arr["t1_ok"][:ne])
-        edges = [tuple(map(int, arr["edges"][i])) for i in ok]
-        edges = [e for e in edges if not net.is_wound_collapse(*e)]
+        edges = eligible_t1_edges(net)
         if not edges:
             break
         a, b = edges[rng.integers(len(edges))]

@@ -252,7 +252,7 @@ def plot_profile(result, name: str, ax: Axes | None = None):
         for side, v in (("below", lo), ("above", hi)):
             if v is None:
                 end = prof["ends"]["lower" if side == "below" else "upper"]
-                texts.append(f"not identifiable {side} ({end})")
+                texts.append(f"not identified {side} ({end})")
         show = [("-" if v is None else f"{v:.4g}") for v in (lo, hi)]
         sym = _SYMBOL.get(name.split("[")[0], name)
         title = f"${sym}$ = {x_hat:.4g}: 95% profile interval [{show[0]}, {show[1]}]"
@@ -260,13 +260,14 @@ def plot_profile(result, name: str, ax: Axes | None = None):
         if prof.get("lower_cost_found"):
             texts.append("points below 0: the re-optimised profile fits better than the "
                          "fit's optimum (a kink or a flat valley there)")  # fmt: skip
-        if texts:
-            ax.text(0.02, 0.97, "\n".join(texts), transform=ax.transAxes, fontsize=7,
-                    va="top", color="#8a4b00")  # fmt: skip
-        ax.set_xlabel(f"${sym}$" + (r" / $\tau_\mu$" if name in ("t_on", "t_ramp") else ""))
+        xlabel = f"${sym}$" + (r" / $\tau_\mu$" if name in ("t_on", "t_ramp") else "")
+        # The notes below the axes (under the label), wrapped, never over the data.
+        notes = [textwrap.fill(t, 80) for t in texts]
+        ax.set_xlabel("\n".join([xlabel, *notes]), fontsize=8.5 if notes else None)
         ax.set_ylabel(r"$2\,(\log L_\max - \log PL)$")
         top = max(float(np.nanmax(d)) if d.size else 0.0, prof["level"]) * 1.15
-        ax.set_ylim(-0.05 * top, top)
+        bottom = min(float(np.nanmin(d)) * 1.2 if d.size else 0.0, -0.05 * top)
+        ax.set_ylim(bottom, top)
         ax.legend(fontsize=7.5, loc="upper right")
     return ax.figure
 

@@ -39,6 +39,7 @@ NETWORK_FLAGS = {
     "seed": "seed",
     "lloyd": "lloyd_iterations",
     "preferred_area": "preferred_area",
+    "periodic": "periodic",
     "wound_cells": "wound_cells",
 }
 
@@ -65,6 +66,9 @@ def add_network_flags(p, names=NETWORK_FLAGS, suppress: bool = False) -> None:
         default = omit if suppress else dom.default
         if dom.kind == "choice":
             p.add_argument(fl, dest=name, choices=dom.choices, default=default, help=text)
+        elif dom.kind == "bool":
+            p.add_argument(fl, dest=name, action="store_const", const=True, default=default,
+                           help=dom.why.replace("%", "%%"))  # fmt: skip
         else:
             p.add_argument(fl, dest=name, type=domain(fl, arg), default=default, help=text)
 
@@ -257,6 +261,7 @@ def network_spec(args):
         seed=args.seed,
         lloyd=args.lloyd,
         preferred_area="own" if reference else args.preferred_area,
+        periodic=bool(getattr(args, "periodic", False)),
         wound_cells=args.wound_cells,
         relax_time=relax_time,
     )

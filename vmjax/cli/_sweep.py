@@ -49,6 +49,8 @@ CLI_SETTINGS = dict(out="runs/sweep", resume=False, figures=True, progress=True,
 DEFAULTS = dict(
     PRESETS["hex-nw1"],
     **{k: DOMAINS[k].default_for("sweep") for k in RUN_OPTIONS if k not in PRESETS["hex-nw1"]},
+    # Network settings that no preset sets (`--periodic`).
+    **{k: DOMAINS[a].default for k, a in NETWORK_SETTINGS.items() if k not in PRESETS["hex-nw1"]},
     **{k: None for k in SWEEP_OPTIONS},
     **TENSION_SETTINGS,
     **CLI_SETTINGS,

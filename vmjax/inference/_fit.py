@@ -304,8 +304,9 @@ def _meanfield_sizes(tissue, opts) -> np.ndarray:
     if tissue is not None:
         n_c = tissue.n_cells + tissue.n_wound_cells
         n_w = max(tissue.n_wound_cells, 1)
-        r = float(theory.tissue_rho(tissue.vertices, tissue.cells))
-        r_w = float(theory.polygon_rho(tissue.vertices[list(tissue.wound)]))
+        # A periodic tissue's cells and wound are measured on their unwrapped outlines.
+        r = float(theory.tissue_rho(tissue.vertices, tissue.cells, box=tissue.box))
+        r_w = float(theory.polygon_rho(tissue.outline(tissue.wound)))
     else:
         n_c, n_w, r, r_w = 225, 1, float(theory.regular_polygon_rho(6)), None
     n_c = n_c if opts.n_cells is None else opts.n_cells

@@ -23,6 +23,9 @@ from ._likelihood import CHI2_95, delta_chi2
 from ._model import FixedCoordinate
 from ._solver import SteppedLM
 
+#: A side that ends below this (of `CHI2_95`'s 3.84) after all its points is flat there.
+FLAT = 1.0
+
 
 def _inside(name: str, x: float, prob, i: int, positive: bool, allow_unphysical: bool) -> bool:
     """Whether `x` is a value the fit may take: within the given bounds, positive where
@@ -60,7 +63,8 @@ def _point(ctx, fc, solver, j, x, u_warm, rec):
 
 def _side(ctx, fc, solver, j, sign, h, per_side) -> tuple[list, list, str]:
     """One side of the profile: `(xs, deltas, how it ended)` ("crossed", "bound", "model
-    fails", or "flat": never above the 95% level). Steps grow where the profile is flatter
+    fails", "flat": never above `FLAT`, or "points used up": below the 95% level when the
+    points ran out, more points may reach it). Steps grow where the profile is flatter
     than the standard error predicts; a crossing far above the level is refined by
     bisection (within the points left)."""
     model, best = ctx.model, ctx.best
@@ -104,7 +108,8 @@ def _side(ctx, fc, solver, j, sign, h, per_side) -> tuple[list, list, str]:
         # Flatter than the quadratic prediction: longer steps, so the points reach the level.
         if k >= 2 and d < 0.25 * ((x - x_hat) / ctx.se(name, x_hat)) ** 2:
             h *= 2.0
-    return xs, ds, "flat"
+    # Below the level after every point: flat (it hardly rose), or the points ran out first.
+    return xs, ds, "flat" if max(ds, default=0.0) < FLAT else "points used up"
 
 
 def _profile_solver(ctx):
@@ -126,7 +131,8 @@ def profile_likelihood(ctx, name: str, n_points: int = 15) -> dict:
 
     **Returns:** `{"grid": [..], "delta_chi2": [..], "interval": [lo, hi] (None on a side
     not identified) or None (neither), "identifiable": bool, "ends": {"lower", "upper"}: how
-    each side ended ("crossed", "bound", "model fails", "flat"), "estimate", "stderr",
+    each side ended ("crossed", "bound", "model fails", "flat", "points used up"), "estimate",
+    "stderr",
     "wald_interval": +- 1.96 standard errors, "lower_cost_found": whether a point fitted
     better than the optimum}`.
 

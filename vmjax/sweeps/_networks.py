@@ -27,6 +27,7 @@ DOMAIN_OF = dict(
     seed="seed",
     lloyd="lloyd_iterations",
     preferred_area="preferred_area",
+    periodic="periodic",
     wound_cells="wound_cells",
     relax_time="t_relax",
 )
@@ -42,9 +43,11 @@ class NetworkSpec:
     **Fields:** `network` (`"hex"`, `"voronoi"` or the path of a network file written by
     `Tissue.save`), `rows` / `cols` (hexagonal), `n_cells`, `n_networks`, `seed` (the first
     network's; the next ones take `seed + 1, ...`), `lloyd` and `preferred_area` (Voronoi),
-    `wound_cells` (N_W cells removed at the centre; 0: none, or the file's own wound) and
-    `relax_time` (tau_mu of relaxation of the intact tissue before wounding, as the reference
-    protocol does; 0: none). The defaults are the paper's hexagonal network with a one-cell wound.
+    `periodic` (a generated network in a periodic box instead of a fixed outer ring,
+    `docs/periodic.md`; a network file has its own boundary), `wound_cells` (N_W cells removed
+    at the centre; 0: none, or the file's own wound) and `relax_time` (tau_mu of relaxation of
+    the intact tissue before wounding, as the reference protocol does; 0: none). The defaults
+    are the paper's hexagonal network with a one-cell wound.
     """
 
     network: str = "hex"
@@ -55,6 +58,7 @@ class NetworkSpec:
     seed: int = DOMAINS["seed"].default
     lloyd: int = DOMAINS["lloyd_iterations"].default
     preferred_area: str = DOMAINS["preferred_area"].default
+    periodic: bool = DOMAINS["periodic"].default
     wound_cells: int = DOMAINS["wound_cells"].default
     relax_time: float = DOMAINS["t_relax"].default
 
@@ -74,8 +78,12 @@ class NetworkSpec:
         return NetworkSpec(**values)
 
     def as_dict(self) -> dict:
-        """The JSON-able record (provenance)."""
-        return dataclasses.asdict(self)
+        """The JSON-able record (provenance); `periodic` only when set, so that a fixed ring's
+        record is as before (and an earlier sweep resumes)."""
+        out = dataclasses.asdict(self)
+        if not out["periodic"]:
+            del out["periodic"]
+        return out
 
     @property
     def is_file(self) -> bool:
@@ -85,7 +93,7 @@ class NetworkSpec:
 def _base(spec: NetworkSpec) -> list[tuple[str, Tissue, int]]:
     """The unwounded (or file) networks, with their names and seeds."""
     if spec.network == "hex":
-        return [("hex", hexagonal_tissue(spec.rows, spec.cols), -1)]
+        return [("hex", hexagonal_tissue(spec.rows, spec.cols, periodic=spec.periodic), -1)]
     if spec.network == "voronoi":
         return [
             (
@@ -95,6 +103,7 @@ def _base(spec: NetworkSpec) -> list[tuple[str, Tissue, int]]:
                     seed,
                     lloyd_iterations=spec.lloyd,
                     preferred_area=spec.preferred_area,
+                    periodic=spec.periodic,
                 ),
                 seed,
             )
@@ -105,7 +114,13 @@ def _base(spec: NetworkSpec) -> list[tuple[str, Tissue, int]]:
         raise ArgumentError(
             "network", path, "unknown network", "use 'hex', 'voronoi' or the path of a network file"
         )
-    return [(os.path.splitext(os.path.basename(path))[0], load_tissue(path), -1)]
+    tissue = load_tissue(path)
+    if spec.periodic and not tissue.is_periodic:
+        raise ArgumentError(
+            "periodic", True, "the network file has a fixed outer ring (a file has its own "
+            "boundary)", "drop --periodic, or save a periodic network to the file",
+        )  # fmt: skip
+    return [(os.path.splitext(os.path.basename(path))[0], tissue, -1)]
 
 
 def build_networks(

@@ -157,7 +157,7 @@ def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, meas
     pa = jnp.where(fwd[:, None], a[rows], br[rows])  # the face's corners, edge by edge
     pb = jnp.where(fwd[:, None], b[rows], ar[rows])
     if images is not None:  # relative to a corner, as the host's `Network.outline(local=True)`
-        pa, pb = pa - pa[0], pb - pa[0]
+        pa, pb = pa - pa[0][None], pb - pa[0][None]
     p, depth, found = kernel_centre(pa, pb, valid, jnp)
     area = 0.5 * jnp.sum(jnp.where(valid, cross(pa, pb), 0.0))
     scale = jnp.sqrt(jnp.abs(area))
