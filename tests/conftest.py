@@ -15,11 +15,23 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
 
+def _memory_mappings() -> int:
+    """How many memory mappings this process holds (Linux; 0 where /proc is not there)."""
+    try:
+        with open("/proc/self/maps", "rb") as f:
+            return sum(1 for _ in f)
+    except OSError:
+        return 0
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
-    """Drop every compiled program after each test module. Each XLA:CPU executable holds a few
-    memory mappings; a thousand tests' worth of them in one process passed the kernel's limit
-    (`vm.max_map_count`, 65530) and the next compilation crashed with a segmentation fault."""
+    """Drop the compiled programs after a test module once the process holds many memory
+    mappings. Each XLA:CPU executable holds a few; a thousand tests' worth of them in one
+    process passed the kernel's limit (`vm.max_map_count`, 65530) and the next compilation
+    crashed with a segmentation fault. (Dropping them after every module costs the modules that
+    share programs their recompilation: minutes over the suite.)"""
     yield
-    jax.clear_caches()
-    gc.collect()
+    if _memory_mappings() > 25_000:
+        jax.clear_caches()
+        gc.collect()

@@ -43,7 +43,12 @@ def namespace(tmp_path_factory):
     os.chdir(old)
 
 
-@pytest.mark.parametrize("index", range(len(PYTHON)))
+# The fitting block (a vertex-model fit, ~30 s) runs with the slow checks; the others always.
+@pytest.mark.parametrize(
+    "index",
+    [pytest.param(i, marks=pytest.mark.slow) if "vmjax.fit(" in code else i
+     for i, code in enumerate(PYTHON)],
+)  # fmt: skip
 def test_python_block_runs(index, namespace):
     code = PYTHON[index]
     for name, source in DATA.items():

@@ -66,6 +66,7 @@ def test_simulate_writes_outputs(tmp_path, capsys):
     vmjax.load_tissue(out / "final_tissue.json")
 
 
+@pytest.mark.slow
 def test_simulate_saved_network_and_voronoi(tmp_path, capsys):
     path = tmp_path / "net.json"
     vmjax.make_wound(vmjax.voronoi_tissue(49, 3), 1).save(path)
@@ -144,6 +145,7 @@ def test_entry_point_help_and_version():
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_reference_preset(capsys):
     rc = main(
         [

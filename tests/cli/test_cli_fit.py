@@ -3,11 +3,13 @@
 import json
 
 import numpy as np
+import pytest
 
 from vmjax import theory
 from vmjax.cli import main
 
 
+@pytest.mark.slow
 def test_a_failed_fit_exits_1_and_says_why(capsys, tmp_path):
     """p0 held far from the curve's (3.0 against 3.55): the solver converges, the residuals
     are ~9 times the noise the data show. The status says so, `converged` is false, exit 1;

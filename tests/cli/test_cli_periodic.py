@@ -13,6 +13,7 @@ from vmjax.cli import main
 RUN = ["--gamma", "1.429", "--p0", "3.6", "--lambda-w", "0.6", "--t-max", "2"]
 
 
+@pytest.mark.slow
 def test_simulate_periodic_hexagonal(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["simulate", "--periodic", "--rows", "8", "--cols", "6", *RUN]

@@ -159,6 +159,7 @@ def test_progress_bars_stay_out_of_redirected_logs(tmp_path):
     assert "\r" not in log.read_text()
 
 
+@pytest.mark.slow
 def test_animate_a_run_with_a_ramp(capsys, tmp_path):
     """`vmjax animate` re-simulates a run with a tension profile from its records (a simulate
     folder and a sweep row) and finds it reproduces them."""

@@ -24,6 +24,7 @@ def test_device_and_host_star_margins_agree(folding):
     assert dev == pytest.approx(np.min(host), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_a_folding_cell_fails_the_run(folding):
     p = vmjax.Params(1.0, 3.86, 0.0)
     snaps = np.arange(0.05, 1.0, 0.05).round(2)

@@ -47,6 +47,7 @@ def test_run_options_hold_every_option():
     assert RunOptions.create(rtol=None, solver=None).rtol == 1e-5
 
 
+@pytest.mark.slow
 def test_max_steps_counts_the_whole_run():
     """`max_steps` is a run's budget in simulate as in sweep (not a segment's)."""
     t = vmjax.make_wound(vmjax.voronoi_tissue(64, 1), 1)

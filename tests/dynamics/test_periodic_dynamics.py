@@ -99,6 +99,7 @@ def test_periodic_run_with_the_default_solver(wounded):
     assert a.n_t1[-1] == b.n_t1[-1]
 
 
+@pytest.mark.slow
 def test_relax_a_periodic_tissue():
     """`relax` of a perturbed periodic lattice: back to the lattice's energy (force-free at
     any p0, `docs/periodic.md`), with the same box, still valid."""
@@ -115,6 +116,7 @@ def test_relax_a_periodic_tissue():
     assert np.abs(f).max() < 1e-2
 
 
+@pytest.mark.slow
 def test_replay_of_a_periodic_run(wounded):
     """`vmjax.replay` of a periodic run with T1s and the collapse across the seam reproduces
     it (to the solver's tolerance); its vertices are the run's, unwrapped."""

@@ -30,6 +30,7 @@ def _fd(f, x, eps):
     return g
 
 
+@pytest.mark.slow
 def test_replay_reproduces_simulate():
     t = vmjax.make_wound(vmjax.voronoi_tissue(64, 2), 1)
     p = vmjax.Params(1.429, 3.7, 0.5)
@@ -46,6 +47,7 @@ def test_replay_reproduces_simulate():
     assert np.allclose(rr.wound_area, r.wound_area, rtol=1e-7, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["no_t1", "with_t1"])
 def test_grad_matches_finite_differences(case):
     if case == "no_t1":
@@ -64,6 +66,7 @@ def test_grad_matches_finite_differences(case):
     assert np.allclose(g, fd, rtol=1e-5, atol=1e-7), (g, fd)
 
 
+@pytest.mark.slow
 def test_grad_wrt_initial_vertices():
     t = perturbed(vmjax.make_wound(vmjax.hexagonal_tissue(5, 5), 1), 0.02)
     theta = jnp.array([1.429, 3.5, 0.8])

@@ -73,6 +73,7 @@ def test_closure_time_is_interpolated(hex1):
     assert r.t[-1] == pytest.approx(r.closure_time)
 
 
+@pytest.mark.slow
 def test_closure_time_converges_with_tolerance(hex1):
     """MODEL/issue: at p0 = 3.5, lambda_W = 0.5 the closure time changes by < 1% when the
     tolerance (or the Euler step) is refined tenfold."""
@@ -120,6 +121,7 @@ def test_energy_does_not_increase_between_topology_changes(voronoi_wound):
     assert np.all(de <= 1e-9 * np.abs(e[1:][ok])), de.max()
 
 
+@pytest.mark.slow
 def test_t1s_keep_network_valid_and_do_not_recompile(voronoi_wound):
     p = vmjax.Params(1.429, 3.9, 0.2)
 
@@ -144,6 +146,7 @@ def test_t1s_keep_network_valid_and_do_not_recompile(voronoi_wound):
             assert kind in ("t1", "collapse")
 
 
+@pytest.mark.slow
 def test_wound_closes_by_t1s_and_collapse():
     """With closure only by collapse (closure_ratio = 0) the wound loses sides by T1s until its
     last triangle collapses into a vertex (T2-like)."""
@@ -180,6 +183,7 @@ def test_perimeter_measure_and_stop_rules(hex1):
     assert r.wound_area[-1] == pytest.approx(1.5, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_euler_solver_and_float32(hex1):
     p = vmjax.Params(1.429, 3.7, 0.2)
     r64 = vmjax.simulate(hex1, p, 10.0)
@@ -201,6 +205,7 @@ def test_unwounded_regular_tissue_stays_put(p0, tol):
     assert np.abs(r.final.vertices - t.vertices).max() < tol
 
 
+@pytest.mark.slow
 def test_relax_before_wounding():
     t = vmjax.voronoi_tissue(64, 1)
     relaxed = vmjax.relax(t, vmjax.Params(1.429, 3.6, 0.0), 2.5)

@@ -11,6 +11,7 @@ from vmjax.dynamics._watch import refined, step_error
 from vmjax.topology import tissue_topology
 
 
+@pytest.mark.slow
 def test_watched_euler_takes_euler_steps():
     """The same steps as `diffrax.Euler` (to round-off), and the largest local error estimate
     `max_v |h f(y1) - (y1 - y0)| / 2` over them in its state."""
@@ -46,6 +47,7 @@ def fast_wound():
     return vmjax.make_wound(vmjax.hexagonal_tissue(9, 9), 4)
 
 
+@pytest.mark.slow
 def test_simulate_refines_a_coarse_step(fast_wound):
     """`simulate` with Euler at dt = 0.01 starts again with half the step until the watch is
     quiet (dt = 0.0025 here), and gives the run of that step."""

@@ -120,6 +120,7 @@ def voronoi_differences(voronoi):
     return ts, dirs, final_idx, fd
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["forward", "reverse"])
 def test_derivatives_match_differences_of_simulate(voronoi, voronoi_differences, mode):
     """Perimeter samples, closure time, T1 times and final vertices w.r.t. (gamma, p0,
@@ -186,6 +187,7 @@ def test_fixed_schedule_misses_the_event_shift(voronoi):
     assert abs(fixed - fd) > 0.2 * abs(fd), (fixed, fd)
 
 
+@pytest.mark.slow
 def test_without_t1s_matches_differences_of_simulate():
     """A hexagonal wound that closes without T1s: one segment, ended by the closure event."""
     tissue = perturbed(vmjax.make_wound(vmjax.hexagonal_tissue(6, 6), 1), 0.02)
@@ -415,6 +417,7 @@ def ramp_differences(ramp_run):
     return np.stack(cols, axis=1)
 
 
+@pytest.mark.slow
 def test_ramp_record_gates_the_open_stop(ramp_run):
     """The segment `simulate` ends at t_settled is a row of its own; the rows before it are
     gated and do not watch the opening level, the rows after it do."""
@@ -447,6 +450,7 @@ def test_ramp_derivatives_match_differences_of_simulate(ramp_run, ramp_differenc
     assert np.all(np.abs(ramp_differences[-1, 1:]) > 1e-2)  # the closure moves with each
 
 
+@pytest.mark.slow
 def test_ramp_validity_follows_the_gate(ramp_run):
     """A move of t_on that puts a T1 on the other side of t_settled changes the schedule of
     `simulate` (its segments end at t_settled): the replay says so; a recording of a constant

@@ -76,6 +76,7 @@ def _meanfield_data(seed, noise=0.01, p0=3.55, lambda_w=0.7):
     return FitData.from_arrays(t, perimeter=p * (1 + noise * rng.standard_normal(t.size)))
 
 
+@pytest.mark.slow
 def test_meanfield_recovers_known_parameters():
     """From a start 10-15% off, the estimates lie within two standard errors of the truth."""
     res = vmjax.fit(
@@ -124,6 +125,7 @@ def hex_data():
     return tissue, FitData.from_arrays(t, perimeter=y)
 
 
+@pytest.mark.slow
 def test_hexagonal_degeneracy_is_found(hex_data):
     """On the regular network a closing wound's curve depends on p0 and lambda_W only through
     lambda_W + gamma p0: the fit says so, and reports that combination with its error."""
@@ -160,6 +162,7 @@ def test_voronoi_recovers_known_parameters():
     assert res.n_rerecords >= 1
 
 
+@pytest.mark.slow
 def test_residual_jacobian_matches_differences_of_simulate():
     """The fit's Jacobian (exact replay) equals central differences of residuals computed from
     `simulate` itself re-run at perturbed parameters, on a Voronoi wound with T1s, with the
@@ -230,6 +233,7 @@ def test_no_retrace_when_the_t1_count_changes():
 
 
 # ------------------------------------------------------------------------------ sensitivity
+@pytest.mark.slow
 def test_sensitivity_matches_differences_of_simulate():
     tissue = vmjax.make_wound(vmjax.voronoi_tissue(64, 1), 1)
     s = vmjax.sensitivity(
@@ -252,6 +256,7 @@ def test_sensitivity_matches_differences_of_simulate():
     assert len(ax.lines) == 3 + 2 and ax.get_xlabel().startswith("time")
 
 
+@pytest.mark.slow
 def test_sensitivity_to_a_ramps_parameters_matches_differences_of_simulate():
     """d closure time / d (lambda_0, lambda_1, t_on, t_ramp) of a ramped tension against
     central differences of `simulate` re-run (issue 17): a later or slower cable closes later."""
@@ -265,6 +270,7 @@ def test_sensitivity_to_a_ramps_parameters_matches_differences_of_simulate():
     assert g["t_on"] > 0 and g["lambda_1"] < 0 and g["lambda_0"] < 0
 
 
+@pytest.mark.slow
 def test_sensitivity_samples_after_the_end():
     """Sample times after the run's end (its closure) hold the closed wound; times after t_max
     and float32 runs are refused before anything runs."""
@@ -281,6 +287,7 @@ def test_sensitivity_samples_after_the_end():
         vmjax.sensitivity(tissue, params, 4.0, dtype="float32")
 
 
+@pytest.mark.slow
 def test_sensitivity_cli_json(capsys, tmp_path):
     argv = ["sensitivity", "--rows", "7", "--cols", "7", "--p0", "3.5", "--lambda-w", "0.6",
             "--t-max", "4", "--json", "--out", str(tmp_path / "s")]  # fmt: skip

@@ -36,6 +36,7 @@ def _within(res, truth, k=2.0):
         assert se is not None and abs(res.estimates[name] - v) < k * se, (name, res.estimates)
 
 
+@pytest.mark.slow
 def test_meanfield_ramp_from_the_default_start():
     """Every ramp parameter fitted from the data-driven start (the rise at the recoil peak),
     or held: the held one is in `fixed`, the others recovered."""
@@ -56,6 +57,7 @@ def test_meanfield_ramp_from_the_default_start():
     _within(free0, dict(p0=3.45, lambda_0=0.4, lambda_1=1.6, t_on=1.5), k=3.0)
 
 
+@pytest.mark.slow
 def test_time_scale_and_offset_from_the_data():
     """Data in seconds, the first frame after the ablation: the time scale and the offset
     start from the data (the curve's half-time against the model's) and are recovered."""
@@ -71,6 +73,7 @@ def test_time_scale_and_offset_from_the_data():
     assert res.tau_mu["unit"] == "s" and res.tau_mu["value"] == res.estimates["time_scale"]
 
 
+@pytest.mark.slow
 def test_a_failed_start_is_replaced():
     """A start where the model's wound has closed before the second sample does not respond
     to its parameters (a zero column of the Jacobian): a failed start, not an undetermined
@@ -93,6 +96,7 @@ def test_a_failed_start_is_replaced():
     assert "closed before a curve's first sample" in normalised.starts[0]["status"]
 
 
+@pytest.mark.slow
 def test_profile_likelihood_and_comparison():
     """The profile's 95% interval is close to +- 1.96 standard errors where the model is
     nearly linear; the comparison prefers the ramp on ramp data by more than 10 in AICc and
@@ -134,6 +138,7 @@ def test_a_profile_stops_where_the_parameter_is_not_identified():
     assert None in (prof["interval"] or [None])
 
 
+@pytest.mark.slow
 def test_noise_models():
     """Relative noise: its scale is the fraction of the value (recovered); a sigma column is
     the noise ("given", no scale estimated: k one less)."""
@@ -149,6 +154,7 @@ def test_noise_models():
         vmjax.fit(given, model="meanfield", noise="abs")
 
 
+@pytest.mark.slow
 def test_replicates_with_their_own_offset_and_scale():
     """Two recoiling wounds in one file share the tension lambda_1; each has its own time of
     ablation and length scale (`per_curve`), recovered."""
@@ -169,6 +175,7 @@ def test_replicates_with_their_own_offset_and_scale():
     assert len([ln for ln in fig.axes[0].lines if ln.get_linestyle() == "-"]) == 2
 
 
+@pytest.mark.slow
 def test_fit_json_contract(tmp_path, capsys):
     """`vmjax fit --json` / fit.json: the fields of issue 18, aligned with the data's rows, in
     the data's units; "tau_mu = .. s" printed."""

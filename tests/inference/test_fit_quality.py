@@ -48,6 +48,7 @@ def test_a_good_fit_is_ok():
     assert res.summary()["quality"]["noise"]["perimeter"] > 0
 
 
+@pytest.mark.slow
 def test_a_fit_far_above_the_noise_is_not_ok():
     """A model that cannot describe the curve (p0 held far from the truth): the solver
     converges, but the residuals are ~9 times the noise the data show: not "ok"."""
@@ -82,6 +83,7 @@ def test_bound_problems():
     assert bound_problems(("p0",), [3.5], [0.1], {"p0": (3.0, 3.55)}, False)
 
 
+@pytest.mark.slow
 def test_the_reason_is_never_empty():
     """A model whose wound has closed before the window's first sample: normalising it is 0/0,
     and the status says so (it used to read "cannot be evaluated at the optimum: ;")."""
@@ -101,6 +103,7 @@ def test_the_reason_is_never_empty():
     assert sum(s["won"] for s in res.starts) == 1
 
 
+@pytest.mark.slow
 def test_residuals_and_curve_are_one_evaluation_in_row_order():
     """Two interleaved curves: each row's residual is its own data minus the model at its
     time, and the curve is the same model on the grid."""
@@ -144,6 +147,7 @@ def test_a_model_that_fails_at_the_estimates():
     assert np.all(np.isnan(curve["perimeter"][curve["t"] > t_fail + 1e-9]))
 
 
+@pytest.mark.slow
 def test_fit_figure_after_a_failure(tmp_path):
     """The figure of a failed fit: the title fits, the note sits below the panels, the curve
     and the residuals stop where the model failed."""

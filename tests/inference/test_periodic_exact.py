@@ -115,6 +115,7 @@ def test_periodic_fit_recovers_known_parameters():
     assert res.n_rerecords >= 1
 
 
+@pytest.mark.slow
 def test_meanfield_fit_reads_a_periodic_tissue():
     """The mean-field fit takes its sizes and ratios from a periodic tissue measured on its
     unwrapped cells: the regular hexagon's rho = 1 / (8 sqrt 3), for the wound across the

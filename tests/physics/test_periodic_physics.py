@@ -98,6 +98,7 @@ def test_periodic_translation_invariance(voronoi, v):
     np.testing.assert_allclose(vmjax.forces(x, topo, params), f0, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("p0", [3.0, HEX_PERIMETER, 4.1])
 def test_periodic_hexagonal_tissue_is_force_free(p0):
     """The periodic lattice of unit regular hexagons (perimeter 3.7224) is stationary at any p0

@@ -102,6 +102,7 @@ def wound10():
     return vmjax.make_wound(vmjax.hexagonal_tissue(9, 9), 4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver, n_w, lam", [("bosh3", 4, 2.0), ("euler", 1, 0.6)])
 def test_ramp_to_itself_is_the_constant_run(solver, n_w, lam):
     t = vmjax.make_wound(vmjax.hexagonal_tissue(9, 9), n_w)
@@ -112,6 +113,7 @@ def test_ramp_to_itself_is_the_constant_run(solver, n_w, lam):
     assert abs(a.closure_time - b.closure_time) < 1e-12
 
 
+@pytest.mark.slow
 def test_recoil_then_closure_is_closed(wound10):
     """From a tissue under tension, a wound whose tension ramps up recoils (grows) first and then
     closes; the outcome is closed."""
@@ -141,6 +143,7 @@ def test_open_stop_is_armed_once_the_tension_has_settled(wound10):
     assert r3.outcome == "open" and r3.t_final < float(weak.t_settled)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["euler", "bosh3"])
 def test_ramp_sweep_rows_equal_simulate(solver):
     t = vmjax.make_wound(vmjax.hexagonal_tissue(7, 7), 1)
@@ -161,6 +164,7 @@ def test_ramp_sweep_rows_equal_simulate(solver):
             assert abs(tab["closure_time"][i] - r.closure_time) < 1e-6
 
 
+@pytest.mark.slow
 def test_sweep_of_piecewise_profiles_and_mixed_kinds():
     t = vmjax.make_wound(vmjax.hexagonal_tissue(7, 7), 1)
     prof = PiecewiseLinear([0.0, 0.5, 1.0], [0.0, 0.0, 1.2])

@@ -101,6 +101,7 @@ TINY = (
 )
 
 
+@pytest.mark.slow
 def test_reproduce_end_to_end(tmp_path):
     out = tmp_path / "r"
     res = reproduce(out, studies=TINY, progress=False)

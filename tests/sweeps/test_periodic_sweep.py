@@ -23,6 +23,7 @@ def periodic_tissues():
     ]
 
 
+@pytest.mark.slow
 def test_periodic_sweep_equals_simulate(periodic_tissues):
     """Fixed-step rounds (fewer slots than runs, members refilled) give `simulate`'s rows."""
     for n in periodic_tissues:
@@ -45,6 +46,7 @@ def test_periodic_and_fixed_ring_in_one_sweep(periodic_tissues):
     _check_against_simulate(res, nets)
 
 
+@pytest.mark.slow
 def test_periodic_adaptive_sweep_equals_simulate(periodic_tissues):
     """An adaptive solver: each member keeps its own step; the rows equal `simulate`'s."""
     tissue = periodic_tissues[0].tissue

@@ -32,6 +32,7 @@ def _members(tissues, caps):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shared", [True, False])
 def test_batched_forces_equal_physics_forces(hex_tissue, shared):
     """The round's forces (`jax.grad` of its batch-last energy; both layouts, padded to a
@@ -70,6 +71,7 @@ def test_batched_forces_equal_physics_forces(hex_tissue, shared):
     assert np.all(np.isfinite(np.asarray(signs[2])))  # the fold watch sees every member
 
 
+@pytest.mark.slow
 def test_round_boundaries_are_invisible(hex_tissue):
     """The step controller's state is carried from round to round: whatever the rounds'
     length and the batch, every member takes the same steps (the same step counts; values
@@ -85,6 +87,7 @@ def test_round_boundaries_are_invisible(hex_tissue):
     assert a.timing["rounds"] > b.timing["rounds"] > 0
 
 
+@pytest.mark.slow
 def test_perimeter_measure_equals_simulate(hex_tissue):
     """With `measure="perimeter"` (the stop located by bisection, not a quadratic root) the
     rows still equal `simulate`'s."""

@@ -21,6 +21,7 @@ def voronoi_tissues():
     ]
 
 
+@pytest.mark.slow
 def test_device_answer_equals_the_host_answer():
     """A step over which a cell's star margin crosses zero (a vertex pushed past its face's
     middle: a reflex corner, the face still star-shaped): the device finds the same crossing,
@@ -65,6 +66,7 @@ def test_device_answer_equals_the_host_answer():
     np.testing.assert_allclose(np.asarray(sr), host["star_right"], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_device_answers_keep_the_rows(voronoi_tissues, monkeypatch):
     """Voronoi members with folds and T1s: the same rows with the device's answers as with the
     host answering every crossing, and fewer stops."""
@@ -82,6 +84,7 @@ def test_device_answers_keep_the_rows(voronoi_tissues, monkeypatch):
         np.testing.assert_allclose(dev.table[c], host.table[c], rtol=1e-9, equal_nan=True)
 
 
+@pytest.mark.slow
 def test_rows_do_not_depend_on_the_grouping(voronoi_tissues, monkeypatch):
     """Two groups of slots taking turns (the overlap of the host's work) or one: the same
     rows (other slot counts and round lengths: `test_round_boundaries_are_invisible`)."""

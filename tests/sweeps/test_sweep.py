@@ -61,6 +61,7 @@ def _check_against_simulate(result, tissues_by_name, **kw):
         np.testing.assert_allclose(got, ref.wound_area[on_grid], rtol=1e-6, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_vmap_equals_loop_hex(hex_tissue):
     """A sweep's rows equal single runs (same solver and step), with members finishing at
     different times and slots refilled (fewer slots than runs)."""
@@ -71,6 +72,7 @@ def test_vmap_equals_loop_hex(hex_tissue):
     _check_against_simulate(res, {"tissue-0": hex_tissue})
 
 
+@pytest.mark.slow
 def test_vmap_equals_loop_voronoi_with_t1s(voronoi_tissues):
     """Different networks (padded to a common capacity) with T1s: each member's own topology."""
     grid = dict(p0=[3.7, 3.8], lambda_w=[0.1, 0.3])
@@ -86,6 +88,7 @@ def test_vmap_equals_loop_voronoi_with_t1s(voronoi_tissues):
     _check_against_simulate(res, {n.name: n.tissue for n in voronoi_tissues})
 
 
+@pytest.mark.slow
 def test_adaptive_solver_equals_loop(hex_tissue):
     """With an adaptive solver each member keeps its own step size; with rounds longer than a
     run there are no extra restarts, and rows equal `simulate` with the same solver."""

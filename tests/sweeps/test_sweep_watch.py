@@ -19,6 +19,7 @@ def _same_rows(res, tissue, t_max):
             assert row["closure_time"] == pytest.approx(ref.closure_time, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_a_coarse_member_is_run_again_with_half_the_step():
     """A 4-cell wound under lambda_W = 5.5 needs dt = 0.0025 (the watch halves dt = 0.01
     twice); its batch-mate at lambda_W = 0.5 keeps dt = 0.01; both equal `simulate`."""

@@ -123,9 +123,23 @@ def positive_int(name):
     return conv
 
 
-def check_writable(path):
+#: What each command writes into its `--out` folder (names, or patterns): a folder that holds
+#: anything else (hidden files aside) belongs to something else, and the command does not write
+#: there. Animations of a run (`vmjax animate ... --out DIR/x.gif`) may sit beside it.
+OUTPUTS = {
+    "simulate": ("result.json", "trajectory.npz", "initial_tissue.json", "final_tissue.json",
+                 "*.png", "*.gif", "*.mp4"),
+    "fit": ("fit.json", "*.png"),
+    "sensitivity": ("sensitivity.json", "*.png"),
+    "sweep": ("runs.csv", "traces.npz", "sweep.json", "tissues", "traces.parts", "*.png",
+              "*.gif", "*.mp4"),
+}  # fmt: skip
+
+
+def check_writable(path, command: str | None = None):
     """Raise a `vmjax.ArgumentError` naming `--out` unless `path` is (or can become) a
-    writable folder."""
+    writable folder, and, for a `command` of `OUTPUTS`, unless it is new, empty or holds only
+    what that command writes (its own earlier result, which it replaces)."""
     from .._domains import ArgumentError
 
     if os.path.exists(path) and not os.path.isdir(path):
@@ -137,6 +151,31 @@ def check_writable(path):
         raise ArgumentError("out", path, f"{parent!r} is a file, not a folder")
     if not os.access(parent, os.W_OK):
         raise ArgumentError("out", path, f"cannot write in {parent!r}")
+    if command is not None and os.path.isdir(path):
+        foreign = _foreign_entries(path, OUTPUTS[command])
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (
+                f", ... ({len(foreign)} entries)" if len(foreign) > 5 else ""
+            )
+            raise ArgumentError(
+                "out",
+                path,
+                f"holds files of something else ({shown}), not a vmjax {command} result: "
+                f"{command} writes only into a new or empty folder, or one of its own; choose "
+                "another folder",
+            )
+
+
+def _foreign_entries(path, patterns) -> list[str]:
+    """The entries of folder `path` that match none of `patterns` (hidden ones aside)."""
+    import fnmatch
+
+    out = []
+    for name in sorted(os.listdir(path)):
+        if name.startswith(".") or any(fnmatch.fnmatch(name, p) for p in patterns):
+            continue
+        out.append(name + ("/" if os.path.isdir(os.path.join(path, name)) else ""))
+    return out
 
 
 def enable_compilation_cache():

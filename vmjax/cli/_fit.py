@@ -287,7 +287,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     _refuse_inapplicable(args)
     opts = _options(args)
     if args.out is not None:
-        check_writable(args.out)
+        check_writable(args.out, "fit")
     data = load_data(args.data)  # before any simulation: a bad file fails fast
     tissue = None
     if args.model == "vertex" or args.network != "hex" or args.wound_cells != 1:

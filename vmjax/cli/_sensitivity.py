@@ -66,7 +66,7 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
         )
     params = params_from_args(args)
     if args.out is not None:
-        check_writable(args.out)
+        check_writable(args.out, "sensitivity")
     wrt = None if args.wrt is None else tuple(s.strip() for s in args.wrt.split(","))
     if wrt is not None and any(not s for s in wrt):
         raise ArgumentError("wrt", args.wrt, "an empty item (a stray comma?)")

@@ -322,7 +322,7 @@ def _cmd_simulate(args) -> int:
 
     params = params_from_args(args)
     if args.out is not None:
-        check_writable(args.out)
+        check_writable(args.out, "simulate")
     kwargs = run_kwargs(args)
     # The relaxation before wounding uses the run's own integrator, T1 setting, precision and
     # fold rule.

@@ -307,7 +307,7 @@ def _cmd_sweep(args) -> int:
             f"{s['out']} holds no sweep to resume (no runs.csv)",
             "drop --resume to start one there",
         )
-    check_writable(s["out"])
+    check_writable(s["out"], "sweep")
     set_cpu_devices(s["devices"] or os.cpu_count() or 1)
     enable_compilation_cache()
     import jax
