@@ -508,46 +508,9 @@ def euler_curve(x0, cell_ptr, cell_idx, wound_idx, fixed, A0, gamma, p0, lambda_
 
     **Returns:** `(perimeter, area)`, arrays of `ts`'s length.
     """
-    x = x0.copy()
-    inv_A0, inv_sqrtA0, wound_scale = _derived(A0)
-    free_idx = _free_indices(fixed)
-    inv_len = np.empty(cell_idx.shape[0], dtype=np.float64)
-    f = np.empty_like(x)
-    n_ts = ts.shape[0]
-    perim = np.empty(n_ts)
-    area = np.empty(n_ts)
-    a_prev = polygon_area(x, wound_idx)
-    p_prev = polygon_perimeter(x, wound_idx)
-    a_close = closure_ratio * a_prev
-    t = 0.0
-    k = 0
-    while k < n_ts and ts[k] <= 0.0:
-        perim[k] = p_prev
-        area[k] = a_prev
-        k += 1
-    n_free = free_idx.shape[0]
-    while k < n_ts:
-        _forces_core(x, cell_ptr, cell_idx, wound_idx, inv_A0, inv_sqrtA0, wound_scale, gamma,
-                     p0, lambda_w, inv_len, f)  # fmt: skip
-        for m in range(n_free):
-            v = free_idx[m]
-            x[v, 0] += dt * f[v, 0]
-            x[v, 1] += dt * f[v, 1]
-        a = polygon_area(x, wound_idx)
-        p = polygon_perimeter(x, wound_idx)
-        t_next = t + dt
-        while k < n_ts and ts[k] <= t_next:
-            w = (ts[k] - t) / dt
-            perim[k] = (1.0 - w) * p_prev + w * p
-            area[k] = (1.0 - w) * a_prev + w * a
-            k += 1
-        if a < a_close or not math.isfinite(a):
-            while k < n_ts:
-                perim[k] = p
-                area[k] = a
-                k += 1
-        t, a_prev, p_prev = t_next, a, p
-    return perim, area
+    # The constant tension is the ramp with equal ends (exactly: lambda_0 + 0 * ...).
+    return euler_curve_ramp(x0, cell_ptr, cell_idx, wound_idx, fixed, A0, gamma, p0, lambda_w,
+                            lambda_w, 0.0, 1.0, dt, ts, closure_ratio)  # fmt: skip
 
 
 @_jit

@@ -53,6 +53,20 @@ NUMBA_DT = {"default": 1e-2, "matched": 3e-4}
 VMJAX_RTOL = {"default": 1e-8, "matched": 1e-6}
 
 
+def _first_and_warm(vmjax, data, tissue, kw, repeat_warm):
+    """One fit from a cold start and `repeat_warm` more: `(first result, last result, the first
+    one's seconds, the warm ones' seconds)`."""
+    t0 = time.perf_counter()
+    res = vmjax.fit(data, tissue, **kw)
+    first = time.perf_counter() - t0
+    again, warm = res, []
+    for _ in range(repeat_warm):
+        t0 = time.perf_counter()
+        again = vmjax.fit(data, tissue, **kw)
+        warm.append(time.perf_counter() - t0)
+    return res, again, first, warm
+
+
 def _numba_module():
     spec = importlib.util.spec_from_file_location("_numba_reference", HERE / "_numba_reference.py")
     mod = importlib.util.module_from_spec(spec)
@@ -116,14 +130,7 @@ def _fit_vmjax(case, folder, rtol, repeat_warm, cache=None):
     tissue = vmjax.load_tissue(path)
     data = FitData.from_arrays(t, perimeter=y)
     kw = dict(fit=NAMES, start=dict(zip(NAMES, START)), rtol=rtol)
-    t0 = time.perf_counter()
-    res = vmjax.fit(data, tissue, **kw)
-    first = time.perf_counter() - t0
-    warm = []
-    for _ in range(repeat_warm):
-        t0 = time.perf_counter()
-        again = vmjax.fit(data, tissue, **kw)
-        warm.append(time.perf_counter() - t0)
+    res, again, first, warm = _first_and_warm(vmjax, data, tissue, kw, repeat_warm)
     # Forward-model accuracy at this tolerance, and one Jacobian against one simulate.
     opts = dict(rtol=rtol, atol=rtol * 1e-2)
     truth = vmjax.Params(*TRUTH)
@@ -292,14 +299,7 @@ def _fit_vmjax_ramp(folder, rtol, repeat_warm, profile_points=15):
     data = FitData.from_arrays(d["t"], area=d["y"])
     kw = dict(tension="ramp", fit=RAMP_NAMES[:4], time_unit="s", start=RAMP_START, rtol=rtol,
               fixed=dict(gamma=RAMP_GAMMA, lambda_0=0.0), n_starts=1)  # fmt: skip
-    t0 = time.perf_counter()
-    res = vmjax.fit(data, tissue, **kw)
-    first = time.perf_counter() - t0
-    warm = []
-    for _ in range(repeat_warm):
-        t0 = time.perf_counter()
-        again = vmjax.fit(data, tissue, **kw)
-        warm.append(time.perf_counter() - t0)
+    res, again, first, warm = _first_and_warm(vmjax, data, tissue, kw, repeat_warm)
     t0 = time.perf_counter()
     prof = again.profile("t_on", n=profile_points)
     t_profile = time.perf_counter() - t0
