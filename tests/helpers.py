@@ -64,3 +64,19 @@ def numpy_energy(x, tissue, gamma, p0, lambda_w, k=1.0):
         PW = np.sum(np.linalg.norm(np.roll(xy, -1, axis=0) - xy, axis=1))
         F += lambda_w * PW / np.sqrt(np.mean(tissue.A0))
     return F
+
+
+def assert_one_line_error(capsys, argv, *needles) -> str:
+    """Run the command line on `argv`: exit status 2, exactly one line on stderr, starting
+    "vmjax: error:" and holding every one of `needles`. **Returns:** that line."""
+    from vmjax.cli import main
+
+    rc = main(argv)
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2, (argv, err)
+    assert len(lines) == 1, err
+    assert lines[0].startswith("vmjax: error:"), err
+    for text in needles:
+        assert text in lines[0], (text, lines[0])
+    return lines[0]

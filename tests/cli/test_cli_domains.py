@@ -2,6 +2,7 @@
 NaN, inf, huge, wrong type, empty, malformed), exits 2 with one line naming the flag."""
 
 import pytest
+from helpers import assert_one_line_error
 
 from vmjax.cli import main
 
@@ -102,13 +103,7 @@ def _cases(table, command):
 
 
 def _check(argv, flag, capsys, tmp_path):
-    rc = main(argv)
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert rc == 2, (argv, err)
-    assert len(lines) == 1, err
-    assert lines[0].startswith("vmjax: error:"), err
-    assert flag in lines[0], err
+    assert_one_line_error(capsys, argv, flag)
 
 
 @pytest.mark.parametrize("command, flag, value", list(_cases(SIMULATE, ["simulate"])))

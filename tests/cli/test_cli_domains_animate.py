@@ -9,6 +9,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from helpers import assert_one_line_error
 
 from vmjax.cli import main
 
@@ -41,14 +42,8 @@ def _tree(*roots: Path) -> dict:
 
 def _check(argv, expect, capsys, *watched: Path):
     before = _tree(*watched)
-    rc = main([str(a) for a in argv])
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert rc == 2, (argv, err)
-    assert len(lines) == 1, err
-    assert lines[0].startswith("vmjax: error:"), err
-    for text in [expect] if isinstance(expect, str) else expect:
-        assert text in lines[0], (text, lines[0])
+    texts = [expect] if isinstance(expect, str) else expect
+    assert_one_line_error(capsys, [str(a) for a in argv], *texts)
     assert _tree(*watched) == before, "something was written"
 
 

@@ -4,6 +4,7 @@ nothing written."""
 
 import numpy as np
 import pytest
+from helpers import assert_one_line_error
 
 from vmjax.cli import main
 
@@ -86,15 +87,9 @@ DATA = [
 
 
 def _check(argv, needle, capsys, out):
-    rc = main(argv)
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert rc == 2, (argv, err)
-    assert len(lines) == 1, err
-    assert lines[0].startswith("vmjax: error:"), err
-    assert needle in lines[0], err
+    line = assert_one_line_error(capsys, argv, needle)
     assert not out.exists(), "nothing is written"
-    return lines[0]
+    return line
 
 
 def _cases(table):

@@ -7,6 +7,7 @@ import os
 
 import numpy as np
 import pytest
+from helpers import assert_one_line_error
 
 import vmjax
 from vmjax.cli import main
@@ -177,13 +178,7 @@ def _in(folder, args):
 
 
 def _check(argv, needle, capsys):
-    rc = main(argv)
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert rc == 2, (argv, err)
-    assert len(lines) == 1, err
-    assert lines[0].startswith("vmjax: error:"), err
-    assert needle in lines[0], err
+    assert_one_line_error(capsys, argv, needle)
 
 
 @pytest.mark.parametrize("args, needle", [pytest.param(a, n, id=i) for i, a, n in FROM_IMAGE])

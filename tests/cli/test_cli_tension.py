@@ -7,19 +7,12 @@ import subprocess
 import sys
 
 import pytest
+from helpers import assert_one_line_error
 
 import vmjax
 from vmjax.cli import main
 
-
-def _one_line_error(capsys, argv, *words):
-    rc = main(argv)
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert rc == 2, (argv, err)
-    assert len(lines) == 1 and lines[0].startswith("vmjax: error:"), err
-    for w in words:
-        assert w in lines[0], (w, err)
+_one_line_error = assert_one_line_error
 
 
 SMALL = ["--rows", "5", "--cols", "5", "--t-max", "0.5"]
