@@ -418,17 +418,14 @@ def ramp_differences(ramp_run):
 
 
 @pytest.mark.slow
-def test_ramp_record_gates_the_open_stop(ramp_run):
-    """The segment `simulate` ends at t_settled is a row of its own; the rows before it are
-    gated and do not watch the opening level, the rows after it do."""
+def test_ramp_record_arms_the_open_stop_inside_the_event(ramp_run):
+    """No segment ends at t_settled (the open stop is armed inside the event): every row
+    watches the opening level, and the replay at the recorded parameters is `simulate`'s."""
     _, result, rec = ramp_run
     n = int(rec.n_rows)
-    gated, gate_end = np.asarray(rec.gated)[:n], np.asarray(rec.gate_end)[:n]
-    (k,) = np.flatnonzero(gate_end)
-    assert np.asarray(rec.t_end)[k] == pytest.approx(1.1, abs=1e-12)
-    assert gated[: k + 1].all() and not gated[k + 1 :].any()
-    watch_open = np.asarray(rec.watch)[:n, 1]
-    assert not watch_open[: k + 1].any() and watch_open[k + 1 :].all()
+    assert not np.any(np.isclose(np.asarray(rec.t_end)[:n], 1.1, atol=1e-9))
+    assert not any(np.isclose(s.t1, 1.1, atol=1e-9) for s in result.schedule)
+    assert np.asarray(rec.watch)[:n, 1].all()
     # Its leaves are the ramp's fields, so the replay is a function of them.
     assert isinstance(rec.params.lambda_w, vmjax.Ramp)
     o = exact_replay(rec, ts=jnp.asarray(result.t))
@@ -451,32 +448,62 @@ def test_ramp_derivatives_match_differences_of_simulate(ramp_run, ramp_differenc
 
 
 @pytest.mark.slow
-def test_ramp_validity_follows_the_gate(ramp_run):
-    """A move of t_on that puts a T1 on the other side of t_settled changes the schedule of
-    `simulate` (its segments end at t_settled): the replay says so; a recording of a constant
-    tension replayed with a ramp (or the reverse) does not hold; `Ramp(l, l)` is the constant."""
+def test_opening_when_the_tension_settles_moves_with_it():
+    """A wound above the open level when its tension settles opens at t_settled itself (the
+    event's root): d t_final / d(t_on, t_ramp) = (1, 3) and the area there moves as central
+    differences of `simulate` re-run say."""
+    tissue = vmjax.make_wound(vmjax.hexagonal_tissue(9, 9), 4)
+    x0 = np.array([0.0, 0.2, 4.0, 0.3])
+
+    def params(x):
+        return vmjax.Params(1.429, 3.0, vmjax.Ramp(x[0], x[1], x[2], x[3]))
+
+    result = vmjax.simulate(tissue, params(x0), 15.0, **TIGHT)
+    assert result.outcome == "open" and result.t_final == pytest.approx(4.9, abs=1e-9)
+    rec = record(result)
+
+    def f(x):
+        o = exact_replay(rec, params(x), jnp.asarray([14.0]))
+        return jnp.stack([o.t_final, o.wound_area[0]]), o.valid
+
+    J, valid = jax.jacfwd(f, has_aux=True)(jnp.asarray(x0))
+    assert bool(valid)
+    np.testing.assert_allclose(np.asarray(J)[0, 2:], [1.0, 3.0], rtol=1e-9)
+    for i in (1, 2, 3):
+        e = np.zeros(4)
+        e[i] = 1e-4
+        runs = [vmjax.simulate(tissue, params(x0 + d), 15.0, **TIGHT) for d in (e, -e)]
+        fd = (runs[0].wound_area[-1] - runs[1].wound_area[-1]) / 2e-4
+        np.testing.assert_allclose(float(J[1, i]), fd, rtol=1e-4)
+
+
+@pytest.mark.slow
+def test_ramp_validity_follows_the_schedule(ramp_run):
+    """A move of t_on or t_ramp that changes the T1s of `simulate` is reported by the replay
+    (and one that does not is not); `Ramp(l, l)` replays a constant tension's recording."""
     tissue, result, rec = ramp_run
     ts = jnp.asarray(RAMP_TS)
     moves = {
-        "t_on + 0.1": ([0, 0, 0.1, 0], 0),  # every event later, the same schedule
-        "t_ramp + 0.03": ([0, 0, 0, 0.03], 0),  # settles at 1.19, before the T1 at 1.192
-        "t_ramp + 0.05": ([0, 0, 0, 0.05], INVALID.UNSCHEDULED),  # the T1 before it, at 1.193
-        "t_on - 0.1": ([0, 0, -0.1, 0], INVALID.UNSCHEDULED),  # a T1 fewer
+        "t_on + 0.1": [0, 0, 0.1, 0],
+        "t_ramp + 0.05": [0, 0, 0, 0.05],
+        "t_on - 0.1": [0, 0, -0.1, 0],
+        "t_on - 0.3": [0, 0, -0.3, 0],
     }
-    for name, (dx, bit) in moves.items():
+    seen = set()
+    for name, dx in moves.items():
         x = RAMP + np.asarray(dx, dtype=float)
         o = exact_replay(rec, _ramp_params(x), ts)
         r = vmjax.simulate(tissue, _ramp_params(x), RAMP_T_MAX, **TIGHT)
         same = [(s.t1 > s.t0, s.ops) for s in r.schedule] == [
             (s.t1 > s.t0, s.ops) for s in result.schedule
         ]
-        assert bool(o.valid) == same and int(o.reason) == bit, (name, INVALID.describe(o.reason))
+        assert bool(o.valid) == same, (name, INVALID.describe(o.reason))
+        seen.add(same)
         if same:
             assert float(o.closure_time) == pytest.approx(r.closure_time, abs=1e-8)
+    assert seen == {True, False}  # both kinds of move among them
     constant = vmjax.simulate(tissue, vmjax.Params(1.0, 3.6, 0.6), T_MAX, **TIGHT)
     rec_c = record(constant)
-    as_ramp = exact_replay(rec_c, _ramp_params(RAMP), ts)
-    assert int(as_ramp.reason) & INVALID.GATE
     same = exact_replay(rec_c, vmjax.Params(1.0, 3.6, vmjax.Ramp(0.6, 0.6, 0.5, 0.2)), ts)
     plain = exact_replay(rec_c, vmjax.Params(1.0, 3.6, 0.6), ts)
     assert bool(same.valid)

@@ -143,6 +143,26 @@ def test_open_stop_is_armed_once_the_tension_has_settled(wound10):
     assert r3.outcome == "open" and r3.t_final < float(weak.t_settled)
 
 
+@pytest.mark.parametrize("solver", ["euler", pytest.param("bosh3", marks=pytest.mark.slow)])
+def test_sweep_arms_the_open_stop_once_the_tension_has_settled(wound10, solver):
+    """Both sweep rounds (fixed-step and adaptive) follow the rule: the recoil past the open
+    level does not stop the run; a wound above it when the tension settles opens then, as in
+    `simulate` (and no segment of `simulate` ends at t_settled)."""
+    late, weak = Ramp(0.0, 6.0, 2.5, 0.8), Ramp(0.0, 0.2, 4.0, 0.3)
+    # Tight tolerances: at the default rtol the batched forces' round-off can pick another
+    # adaptive step and move this 4-T1 closure by ~1e-4 (within the solver's tolerance).
+    opts = dict(solver=solver) if solver == "euler" else dict(solver=solver, rtol=1e-9, atol=1e-11)
+    res = vmjax.sweep(wound10, dict(p0=[3.0], lambda_w=[late, weak]), 15.0, **opts)
+    tab = res.table
+    for i, prof in enumerate((late, weak)):
+        r = vmjax.simulate(wound10, vmjax.Params(1.429, 3.0, prof), 15.0, **opts)
+        assert tab["outcome"][i] == r.outcome and tab["n_t1"][i] == int(r.n_t1[-1])
+        assert abs(tab["t_final"][i] - r.t_final) < 1e-6
+        assert not any(abs(s.t1 - float(prof.t_settled)) < 1e-9 for s in r.schedule[:-1])
+    assert list(tab["outcome"]) == ["closed", "open"]
+    assert tab["t_final"][1] == pytest.approx(float(weak.t_settled), abs=1e-6)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("solver", ["euler", "bosh3"])
 def test_ramp_sweep_rows_equal_simulate(solver):

@@ -61,8 +61,8 @@ def test_batched_forces_equal_physics_forces(hex_tissue, shared):
     y = jnp.asarray(np.stack([m[1] for m in members], axis=2))  # (V, 2, B)
     bt = _Batch(cfg, topo, n_b)
     p = jnp.asarray(np.array(par).T)
-    levels = (jnp.full(n_b, -jnp.inf), jnp.full(n_b, jnp.inf), jnp.ones(n_b))
-    forces, signs, _ = _step(bt, y, tuple(p), levels, 0.03)
+    levels = (jnp.full(n_b, -jnp.inf), jnp.full(n_b, jnp.inf), jnp.ones(n_b), -jnp.inf)
+    forces, signs, _ = _step(bt, y, jnp.zeros(n_b), tuple(p), levels, 0.03)
     for b, (t, (g, p0, lam, k)) in enumerate(zip(tissues, par)):
         ref = vmjax.forces(t.vertices, t, vmjax.Params(g, p0, lam, k))
         got = np.asarray(forces[: t.n_vertices, :, b])
@@ -123,9 +123,8 @@ def test_stop_is_the_exact_crossing(hex_tissue):
     l_min = 0.5 * length
     x_b[b] = x_a[a] + (x_a[b] - x_a[a]) * (1.0 - 0.5 / 0.6)
     m0 = hex_tissue.wound_area()
-    stop = locate_stop(
-        net, x_a, x_b, 1.0, 1.01, (m0 / 64, 2 * m0, m0), l_min, "area", True, True, np.float64
-    )
+    levels = (m0 / 64, 2 * m0, m0, -np.inf)
+    stop = locate_stop(net, x_a, x_b, 1.0, 1.01, levels, l_min, "area", True, True, np.float64)
     assert stop.t == pytest.approx(1.006, rel=1e-12)
     assert np.linalg.norm(stop.x[b] - stop.x[a]) == pytest.approx(l_min, rel=1e-12)
     assert list(stop.mask) == [True, False, False, False]

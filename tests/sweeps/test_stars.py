@@ -34,7 +34,7 @@ def test_device_answer_equals_the_host_answer():
     x_b = x_a.copy()
     x_b[face[0]] = x_a[face[0]] + 1.25 * (x_a[face].mean(axis=0) - x_a[face[0]])
     m0 = t.wound_area()
-    levels = (m0 / 64, 2 * m0, m0)
+    levels = (m0 / 64, 2 * m0, m0, -np.inf)
     stop = locate_stop(net, x_a, x_b, 1.0, 1.01, levels, 0.01, "area", False, True, np.float64)
     assert list(stop.mask) == [False, False, False, True]
     problems, changed = net.fold_check(stop.x)

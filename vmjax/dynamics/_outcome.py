@@ -6,8 +6,9 @@ opening, or the T1s and collapse due. At the end, `final_outcome` classifies the
 
 With a wound tension that builds up in time (`vmjax.Ramp`, ...), the open stop is armed only
 once the tension has settled (`t_settled`): a wound that recoils open while its cable is still
-assembling is not "open". A run's segments end at that time, where the opening level is armed
-(`OutcomeState.arm_open`); a wound already above it there has opened then.
+assembling is not "open". The arming is part of the segment's event (`open_from` is passed to
+it: `vmjax.dynamics.internal.open_margin`), so no segment ends at `t_settled`; a wound already
+above the level then has opened at `t_settled` itself.
 """
 
 from __future__ import annotations
@@ -32,8 +33,7 @@ class OutcomeState:
     noted without failing the run (`note`: a fold under `invalid_tissue="continue"`).
 
     `open_from` is when the open stop is armed (a tension profile's `t_settled`; `-inf` for a
-    constant tension); until `arm_open` runs, `open_level` is `+inf` and `armed_level` holds
-    the real level.
+    constant tension): the segments' event watches the opening level only from then on.
     """
 
     close_level: float
@@ -45,13 +45,6 @@ class OutcomeState:
     result: object = field(default_factory=lambda: RESULTS.successful)
     detail: str | None = None
     open_from: float = -np.inf
-    armed_level: float | None = None
-
-    def __post_init__(self):
-        # A profile settled by t = 0 (t_on + 3 t_ramp <= 0) arms the stop from the start: a
-        # gate at or before the start would end the first segment before it begins.
-        if self.open_from > 0 and self.armed_level is None:
-            self.armed_level, self.open_level = self.open_level, np.inf
 
     # Whether `result` is successful, kept with it (comparing `RESULTS` items runs JAX
     # operations: ~0.5 ms on the host, and the sweeps ask after every member's round).
@@ -73,20 +66,6 @@ class OutcomeState:
         if self.ok:
             self.result, self.detail = _item(result), detail
             self.ok = bool(self.result == RESULTS.successful)
-
-    def gate(self, t_max: float) -> float:
-        """The end of the next segment: `t_max`, or the time the open stop is armed."""
-        return self.open_from if self.armed_level is not None and self.open_from < t_max else t_max
-
-    def arm_open(self, t: float, measure: float, stop_on_outcome: bool) -> None:
-        """Arm the open stop at `t` (>= `open_from`); a wound above its level has opened now."""
-        if self.armed_level is None or t < self.open_from:
-            return
-        self.open_level, self.armed_level = self.armed_level, None
-        if self.watch and self.outcome is None and measure > self.open_level:
-            self.opened, self.open_level = True, np.inf
-            if stop_on_outcome:
-                self.outcome = Outcome.open
 
 
 def _item(result):

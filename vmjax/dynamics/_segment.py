@@ -80,8 +80,15 @@ def segment_impl(
     l_min,
     ts_save,
     ts_snap,
+    t_open=None,
 ):
     """Integrate from `t0` towards `t1`, stopping early on a T1 candidate, closure or opening.
+
+    `t_open` is when the open stop is armed (a tension profile's `t_settled`; `-inf` for a
+    constant tension, also when `None`): the opening margin is
+    `max((open_level - m) / m_scale, t_open - t)` (`open_margin`: positive before `t_open`,
+    the level's after, continuous), so a wound above the level when the tension settles stops
+    the segment at `t_open` itself.
 
     **Returns:** a dict with the final time and state, the saved observables at
     `clip(ts_save, t0, t1)` (wound area, perimeter, energy; `inf` after an early stop), the
@@ -90,7 +97,10 @@ def segment_impl(
     number of steps, and `watch`: with `WatchedEuler`, its accuracy watch (0 otherwise).
     """
     args = (topo, params)
-    margins, event = _stop_conditions(cfg, close_level, open_level, m_scale, l_min, y0.dtype)
+    t_open = jnp.asarray(-jnp.inf if t_open is None else t_open, y0.dtype)
+    margins, event = _stop_conditions(
+        cfg, close_level, open_level, m_scale, l_min, t_open, y0.dtype
+    )
     obs_fn = observables if cfg.save_energy else _wound_observables
     field = batched_vector_field if cfg.batched else vector_field
     subs = [
@@ -115,7 +125,7 @@ def segment_impl(
         throw=False,
     )
     y_end = sol.ys[1][-1]
-    mask = _stop_mask(cfg, sol.result, margins(y_end, args), y0.dtype)
+    mask = _stop_mask(cfg, sol.result, margins(sol.ts[1][-1], y_end, args), y0.dtype)
     result = RESULTS.promote(sol.result)
     return dict(
         t_end=sol.ts[1][-1],
@@ -132,18 +142,29 @@ def segment_impl(
     )
 
 
-def _stop_conditions(cfg: SegmentConfig, close_level, open_level, m_scale, l_min, dtype):
-    """`(margins, event)`: the signed margins of the stop conditions, and the diffrax `Event`
-    that fires when the smallest of them reaches zero (`None` if nothing is watched)."""
+def open_margin(m, open_level, m_scale, t, t_open):
+    """The opening stop's margin at time `t`: `max((open_level - m) / m_scale, t_open - t)`.
+
+    Positive before `t_open` (the open stop is not armed while a tension profile builds up),
+    the level's margin after it; continuous, so the event's root is `t_open` itself when the
+    wound is above the level then, and its implicit derivative is `d t / d t_open = 1`."""
+    return jnp.maximum((open_level - m) / m_scale, t_open - t)
+
+
+def _stop_conditions(cfg: SegmentConfig, close_level, open_level, m_scale, l_min, t_open, dtype):
+    """`(margins, event)`: the signed margins of the stop conditions at `(t, y)`, and the
+    diffrax `Event` that fires when the smallest of them reaches zero (`None` if nothing is
+    watched)."""
     k = 0 if cfg.measure == "area" else 1
     ftype = jnp.result_type(float)
 
-    def margins(y, args):
+    def margins(t, y, args):
         """Signed margins of the stop conditions (relative units); the event is their min."""
         out = []
         if cfg.watch_wound:
             m = wound_measures(y, args[0])[k]
-            out += [(m - close_level) / m_scale, (open_level - m) / m_scale]
+            opening = open_margin(m, open_level, m_scale, t, t_open)
+            out += [(m - close_level) / m_scale, opening]
         if cfg.use_t1:
             if cfg.batched:
                 topo = args[0]
@@ -164,7 +185,7 @@ def _stop_conditions(cfg: SegmentConfig, close_level, open_level, m_scale, l_min
     # step's bracket (Newton could leave the bracket where the measure is not monotone within a
     # step). Event times to ~1e-10 (float64) or 1e-5 (float32).
     def cond(t, y, args, **kwargs):
-        return jnp.min(jnp.stack(margins(y, args))).astype(ftype)
+        return jnp.min(jnp.stack(margins(t, y, args))).astype(ftype)
 
     # The condition decreases through zero (`direction=False`), hence `flip=True`; a fixed flip
     # also skips the bracket check, which under `vmap` would fail on the members whose event did

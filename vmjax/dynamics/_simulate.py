@@ -178,6 +178,7 @@ class _Run:
         self.j_snap = np.full(max(1, self.cfg.n_snapshots), opts.t_max, dtype=np_dtype)
         self.j_snap[: snap.size] = snap
         self.j_lmin = np.asarray(opts.l_min, dtype=np_dtype)
+        self.j_tmax = np.asarray(opts.t_max, dtype=np_dtype)
         # Event levels; once crossed (with stop_on_outcome=False) a level is moved to +-inf.
         self.st = OutcomeState(
             close_level=opts.closure_ratio * self.m0,
@@ -185,6 +186,7 @@ class _Run:
             watch=watch,
             open_from=tension_settled(params.lambda_w),
         )
+        self.j_open_from = np.asarray(self.st.open_from, dtype=np_dtype)
         self.rec_t: list = []
         self.rec_obs: list = []
         self.rec_sides: list = []
@@ -263,8 +265,7 @@ class _Run:
                 self.cfg,
                 np.ascontiguousarray(self.x.T, dtype=np_dtype),
                 np.asarray(self.t, dtype=np_dtype),
-                # t_max, or the time a tension profile settles (the open stop is armed then)
-                np.asarray(self.st.gate(self.opts.t_max), dtype=np_dtype),
+                self.j_tmax,
                 Topology.from_arrays(arrays, self.net.n_cells),
                 self.jparams,
                 np.asarray(self.st.close_level, dtype=np_dtype),
@@ -273,6 +274,8 @@ class _Run:
                 self.j_lmin,
                 self.j_ts,
                 self.j_snap,
+                # when a tension profile settles: the open stop is armed then (-inf: constant)
+                self.j_open_from,
             )
             out = jax.device_get(out)
         out["t_end"] = float(out["t_end"])
@@ -358,10 +361,6 @@ class _Run:
         self.schedule.append(ScheduleEntry(*entry, tuple(self.ops)))
         if opts.watch_folds and st.outcome != Outcome.failed:
             check_folds(st, self.net, self.x, t_end, opts.invalid_tissue)
-        if t_end >= st.open_from:  # a tension profile has settled: the open stop is armed
-            st.arm_open(
-                t_end, self.net.wound_measures(self.x)[opts.k_measure], self.stop_on_outcome
-            )
         if st.outcome is not None and (self.stop_on_outcome or st.outcome == Outcome.failed):
             self.done = True
         elif t_end >= opts.t_max * (1 - 1e-12):

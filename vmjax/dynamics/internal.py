@@ -13,5 +13,6 @@ from ._outcome import check_folds as check_folds
 from ._outcome import final_outcome as final_outcome
 from ._segment import SegmentConfig as SegmentConfig
 from ._segment import observables as observables
+from ._segment import open_margin as open_margin
 from ._segment import segment_impl as segment_impl
 from ._watch import watch_exceeded as watch_exceeded

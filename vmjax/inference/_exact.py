@@ -22,6 +22,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from .._domains import ArgumentError
 from ..dynamics import vector_field
+from ..dynamics.internal import open_margin
 from ..physics import AbstractTension, Params, check_per_cell, wound_measures
 from ..physics.internal import edge_vectors, pair_vector, topology_change
 from ..topology import Topology
@@ -50,10 +51,8 @@ class INVALID:
     - `NO_JUMP_CLOSURE`: the recorded closure by a T1's jump does not take the wound below the
       closure level any more.
     - `SOLVER`: a solve failed (step limit, non-finite state).
-    - `GATE`: a tension profile settles (the open stop is armed) at another place in the
-      schedule: before a row recorded before it, after a row recorded after it, beyond `t_max`
-      where the recorded run armed it (or the reverse), or the wound is no longer above the
-      opening level there where the recorded run opened then.
+    - `GATE`: not set any more (the open stop of a tension profile is armed inside the
+      event, `margins`: where it moves, `MISSED` and `UNSCHEDULED` tell); kept for its value.
     - `BEYOND`: a sample time is after the end of a run that ended at `t_max` (neither closed
       nor open): the recording says nothing of it (re-record with a later `t_max`).
     """
@@ -106,20 +105,28 @@ class ExactReplay(eqx.Module):
     failed_row: Int[Array, ""]
 
 
-def margins(y, topo: Topology, levels, watch, l_min, k_measure: int, use_t1: bool):
-    """The signed margins `simulate` watches, `(2 + E,)`: closure, opening, then every edge.
+def margins(
+    y, topo: Topology, levels, watch, l_min, k_measure: int, use_t1: bool, t=0.0, t_open=None
+):
+    """The signed margins `simulate` watches at time `t`, `(2 + E,)`: closure, opening, then
+    every edge.
 
-        closure: (m - close_level) / m0      opening: (open_level - m) / m0
+        closure: (m - close_level) / m0      opening: max((open_level - m) / m0, t_open - t)
         edge e:  (|r_b - r_a|^2 - l_min^2) / l_min^2  (T1-eligible edges; `inf` otherwise)
 
-    with `m` the wound measure; unwatched levels are `inf`. A segment's event is the first
+    with `m` the wound measure; unwatched levels are `inf`; the opening level is armed from
+    `t_open` (a tension profile's `t_settled`; `None`: from the start,
+    `vmjax.dynamics.internal.open_margin`). A segment's event is the first
     zero of their minimum, as in `simulate`; at that root only the crossing margin is active,
     so its implicit derivative is that of the recorded condition alone.
     """
     close_level, open_level, m_scale = levels
     m = wound_measures(y, topo)[k_measure]
     close = jnp.where(watch[CLOSE], (m - close_level) / m_scale, jnp.inf)
-    opened = jnp.where(watch[OPEN], (open_level - m) / m_scale, jnp.inf)
+    opening = (open_level - m) / m_scale
+    if t_open is not None:
+        opening = open_margin(m, open_level, m_scale, t, t_open)
+    opened = jnp.where(watch[OPEN], opening, jnp.inf)
     d = edge_vectors(y, topo)
     l2 = d[0] * d[0] + d[1] * d[1]
     lmin2 = l_min * l_min
@@ -225,7 +232,7 @@ class _Context(NamedTuple):
     adjoint: Any
     levels: tuple  # closure level, opening level, initial measure
     dt0: Array | None
-    t_gate: Array  # when the tension profile settles (-inf: a constant tension)
+    t_gate: Array  # when the tension profile settles, the open stop armed (-inf: constant)
 
 
 class _Carry(NamedTuple):
@@ -239,14 +246,13 @@ class _Carry(NamedTuple):
     reason: Array  # the INVALID bits so far
 
 
-def _margins(ctx: _Context, y, topo, watch):
+def _margins(ctx: _Context, t, y, topo, watch):
     rec = ctx.rec
-    return margins(y, topo, ctx.levels, watch, rec.l_min, rec.k_measure, rec.use_t1)
+    return margins(y, topo, ctx.levels, watch, rec.l_min, rec.k_measure, rec.use_t1, t, ctx.t_gate)
 
 
 def _solve_segment(ctx: _Context, topo, watch, y, t, t_stop):
-    """One `SEGMENT` row's solve from `(t, y)` to its first event (or `t_stop`: `t_max`, or
-    the time a tension profile settles for a gated row).
+    """One `SEGMENT` row's solve from `(t, y)` to its first event (or `t_stop`, `t_max`).
 
     **Returns:** `(obs, y_end, t_end, fired, ok)`: the wound measures at the sample times
     (clipped to the segment), the state and time at its end, whether the event fired, and
@@ -254,7 +260,7 @@ def _solve_segment(ctx: _Context, topo, watch, y, t, t_stop):
     rec = ctx.rec
 
     def cond_fn(t, y, args, **kwargs):
-        return jnp.min(_margins(ctx, y, args[0], watch))
+        return jnp.min(_margins(ctx, t, y, args[0], watch))
 
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
@@ -292,7 +298,7 @@ def _edge_l2(y, a, b, topo):
     return d[0] * d[0] + d[1] * d[1]
 
 
-def _validity_bits(ctx: _Context, row, topo, y_end, flags):
+def _validity_bits(ctx: _Context, row, topo, t_end, y_end, flags):
     """The `INVALID` bits of one row: whether its recorded event still ends it.
 
     `flags = (holds, pending, run, fired, ok)`: the schedule held before this row, a condition
@@ -301,7 +307,7 @@ def _validity_bits(ctx: _Context, row, topo, y_end, flags):
     holds, pending, run, fired, ok = flags
     # Which condition ended the segment: the recorded one must be the smallest margin there
     # (another one that crossed first would have ended it earlier).
-    m_end = _margins(ctx, y_end, topo, row["watch"])
+    m_end = _margins(ctx, t_end, y_end, topo, row["watch"])
     target = row["target"]
     hit = jnp.min(jnp.where(target, m_end, jnp.inf))
     other = jnp.min(jnp.where(target, jnp.inf, m_end))
@@ -335,19 +341,6 @@ def _apply_op(row, y_end, topo):
     return topology_change(y_end, row["op"], row["verts"], row["l_new"], topo)
 
 
-def _gate_bits(ctx: _Context, row, t):
-    """`GATE` where the replay's tension profile settles at another place in the schedule than
-    the recorded one (`INVALID.GATE`), for a row starting at `t`; and the row's end, `t_max`
-    or, for a row before the open stop is armed, `min(t_settled, t_max)`."""
-    t_gate, t_max = ctx.t_gate, ctx.rec.t_max
-    gated, at_gate = row["gated"], row["gate_end"]
-    bad = jnp.where(gated, ~(t_gate > t), t_gate > t)  # armed after / before this row starts
-    bad |= at_gate & ~(t_gate < t_max)  # the recorded run armed it before t_max
-    bad |= gated & ~at_gate & ~row["expect_event"] & (t_gate < t_max)  # ... or did not
-    t_stop = jnp.where(gated, jnp.minimum(t_gate, t_max), t_max)
-    return jnp.where(bad, INVALID.GATE, 0), jnp.maximum(t_stop, t)
-
-
 def _row(ctx: _Context, carry: _Carry, row):
     """One row of the schedule: its solve (a `SEGMENT`), its samples, its validity and its
     topology change. **Returns:** `(carry, (event_time, bits))`."""
@@ -357,10 +350,10 @@ def _row(ctx: _Context, carry: _Carry, row):
     holds = carry.reason == 0  # the schedule held so far: rows after a failure are not run
     # A condition already crossed at the start: the event could never fire (a crossing is a
     # sign change), so the segment is not run (it would integrate to t_max for nothing).
-    pending = is_seg & holds & ~(jnp.min(_margins(ctx, carry.y, topo, row["watch"])) > 0)
-    gate, t_stop = _gate_bits(ctx, row, carry.t)
-    gate = jnp.where(is_seg & holds & ~pending, gate, 0)
-    run = is_seg & holds & ~pending & (gate == 0)
+    at_start = _margins(ctx, carry.t, carry.y, topo, row["watch"])
+    pending = is_seg & holds & ~(jnp.min(at_start) > 0)
+    run = is_seg & holds & ~pending
+    t_stop = jnp.maximum(ctx.rec.t_max, carry.t)
     obs, y_end, t_end, fired, ok = jax.lax.cond(
         run,
         lambda y, t: _solve_segment(ctx, topo, row["watch"], y, t, t_stop),
@@ -371,12 +364,8 @@ def _row(ctx: _Context, carry: _Carry, row):
     ts = ctx.ts
     inside = jnp.where(carry.started, ts > carry.t, ts >= carry.t) & (ts <= t_end) & run
     out = jnp.where(inside[:, None], obs, carry.out)
-    bits, solved = _validity_bits(ctx, row, topo, y_end, (holds, pending, run, fired, ok))
-    bits |= gate
-    # A run recorded to open when its tension settled: the wound must be above the opening
-    # level there (`simulate` arms the open stop at the gate and finds it crossed).
-    opened = _margins(ctx, y_end, topo, jnp.array([False, True]))[OPEN] < 0
-    bits |= jnp.where(run & solved & row["gate_opens"] & ~opened, INVALID.GATE, 0)
+    flags = (holds, pending, run, fired, ok)
+    bits, solved = _validity_bits(ctx, row, topo, t_end, y_end, flags)
     done = (run & fired) | (is_instant & holds)
     t_close = jnp.where(row["closes"] & done & (bits == 0), t_end, carry.t_close)
     event_time = jnp.where(done | (run & solved & ~row["expect_event"]), t_end, jnp.nan)
@@ -409,9 +398,7 @@ def _finish(ctx: _Context, topo0, carry: _Carry, event_times, row_bits) -> Exact
     )
     reason = reason | jnp.where(bad_jump, INVALID.NO_JUMP_CLOSURE, 0)
     # A run that ended at t_max (not closed, not open) says nothing of later times.
-    ended = (
-        rec.closes[last] | rec.gate_opens[last] | (rec.target[last, OPEN] & rec.expect_event[last])
-    )
+    ended = rec.closes[last] | (rec.target[last, OPEN] & rec.expect_event[last])
     beyond = ~ended & jnp.any(ts > t_final + 1e-9 * (1.0 + jnp.abs(t_final)))
     beyond = beyond & (reason == 0)
     row_bits = row_bits.at[last].set(row_bits[last] | jnp.where(beyond, INVALID.BEYOND, 0))
@@ -461,9 +448,6 @@ def _exact_impl(recorded: RecordedRun, params: Params, y0, ts, adjoint) -> Exact
         target=rec.target,
         expect_event=rec.expect_event,
         watch=rec.watch,
-        gated=rec.gated,
-        gate_end=rec.gate_end,
-        gate_opens=rec.gate_opens,
         op=rec.op,
         verts=rec.verts,
         l_new=rec.l_new,

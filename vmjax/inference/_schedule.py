@@ -25,7 +25,6 @@ from jaxtyping import Array, Bool, Float, Int
 from .._domains import ArgumentError
 from ..dynamics import SimResult, default_tolerances
 from ..dynamics.internal import make_solver
-from ..physics.internal import tension_settled
 from ..topology import Topology
 from ..topology.internal import topology_fields, wound_cycle
 
@@ -58,14 +57,9 @@ class RecordedRun(eqx.Module):
       crossed in an `INSTANT` row.
     - `expect_event`: `(S,)` whether the recorded segment ended at an event (else at `t_max`).
     - `watch`: `(S, 2)` whether the closure and opening levels are watched in the row (a level
-      crossed earlier in a run with `stop_on_outcome=False` is not; the opening level is not
-      watched before a tension profile has settled).
-    - `gated`: `(S,)` whether the row comes before the open stop is armed (a tension profile's
-      `t_settled`, `docs/model.md` section 9): its solve ends at `min(t_settled, t_max)`, with
-      `t_settled` that of the replay's parameters (traced: the end moves with `t_on`, `t_ramp`).
-    - `gate_end`: `(S,)` whether the recorded segment ended there, at `t_settled` (no event, no
-      change: the open stop is armed at its end); `gate_opens`: `(S,)` whether the wound was
-      above the opening level then, so that the run opened at `t_settled`.
+      crossed earlier in a run with `stop_on_outcome=False` is not; with a tension profile the
+      opening level's margin is armed from its `t_settled`, that of the replay's parameters,
+      inside the event: `vmjax.inference.internal.margins`).
     - `op`, `verts`, `l_new`: `(S,)`, `(S, 3)`, `(S,)` the change at the end of the row
       (`NO_OP`, `T1_OP` on edge `verts[0] - verts[1]`, `COLLAPSE_OP` of the triangle `verts`).
     - `closes`: `(S,)` whether the wound closes at the end of the row (closure event, collapse,
@@ -85,9 +79,6 @@ class RecordedRun(eqx.Module):
     target: Bool[Array, "S L"]
     expect_event: Bool[Array, " S"]
     watch: Bool[Array, "S 2"]
-    gated: Bool[Array, " S"]
-    gate_end: Bool[Array, " S"]
-    gate_opens: Bool[Array, " S"]
     op: Int[Array, " S"]
     verts: Int[Array, "S 3"]
     l_new: Float[Array, " S"]
@@ -179,8 +170,7 @@ def record(
     n_cells = result.initial.n_cells
     w_cap = int(cfg.get("wound_capacity", max(32, 2 * len(result.initial.wound))))
     e_cap = rows[0]["topology"]["edges"].shape[0]
-    pad = dict(rows[-1], kind=PAD, op=NO_OP, closes=False, expect_event=False, t_end=np.nan,
-               gate_end=False, gate_opens=False)  # fmt: skip
+    pad = dict(rows[-1], kind=PAD, op=NO_OP, closes=False, expect_event=False, t_end=np.nan)
     pad["target"] = np.zeros(N_LEVELS + e_cap, dtype=bool)
     rows = rows + [pad] * (cap - n_rows)
     topo = {
@@ -202,9 +192,6 @@ def record(
         target=col("target", bool),
         expect_event=col("expect_event", bool),
         watch=col("watch", bool),
-        gated=col("gated", bool),
-        gate_end=col("gate_end", bool),
-        gate_opens=col("gate_opens", bool),
         op=col("op", jnp.int32),
         verts=col("verts", jnp.int32),
         l_new=col("l_new", f64),
@@ -288,43 +275,30 @@ def _same_time(a: float, b: float) -> bool:
 
 
 def _rows(result: SimResult) -> list[dict]:
-    """One row per segment with its first change, one `INSTANT` row per further change.
-
-    With a tension profile, the rows until its `t_settled` are *gated* (the open stop is not
-    armed yet: their solves end there at the latest, the opening level unwatched), and the
-    segment that `simulate` ended at `t_settled` is a row of its own (`gate_end`), whose end
-    arms the opening level (`docs/model.md` section 9)."""
+    """One row per segment with its first change, one `INSTANT` row per further change."""
     cfg = result.config
     t_max = float(cfg["t_max"])
     watch_close = watch_open = bool(result.initial.has_wound)
     closed_at = result.closure_time
-    t_set = tension_settled(result.params.lambda_w)
-    armed = not t_set > 0  # a constant tension, or a profile settled by t = 0
     rows: list[dict] = []
     n_seg = len(result.schedule)
     for s, seg in enumerate(result.schedule):
         topo = seg.topology
         n_margins = N_LEVELS + np.asarray(topo["edges"]).shape[0]
         ops = list(seg.ops)
-        base = dict(topology=topo, wound=seg.wound, gated=not armed, gate_end=False,
-                    gate_opens=False)  # fmt: skip
+        base = dict(topology=topo, wound=seg.wound)
         last = s == n_seg - 1
         if seg.t1 > seg.t0:
             target = np.zeros(n_margins, dtype=bool)
             closes = False
-            at_gate = not armed and t_set < t_max and not ops and _same_time(seg.t1, t_set)
             if ops:
                 target = _op_target(topo, ops[0], n_margins)
                 expect = True
-            elif at_gate:  # the tension has settled: the open stop is armed at the row's end
-                expect = False
-                opens = last and result.outcome == "open" and _same_time(result.t_final, t_set)
-                base.update(gate_end=True, gate_opens=bool(opens and watch_open))
             elif seg.t1 >= t_max * (1 - 1e-12):
                 expect = False
             elif closed_at is not None and watch_close and _same_time(seg.t1, closed_at):
                 target[CLOSE], expect, closes = True, True, True
-            elif watch_open and armed and last and result.outcome == "open":
+            elif watch_open and last and result.outcome == "open":
                 target[OPEN], expect = True, True
             else:
                 # A stop that changed nothing (the fold watch's check, a level crossed in a run
@@ -336,7 +310,7 @@ def _rows(result: SimResult) -> list[dict]:
                 kind=SEGMENT,
                 target=target,
                 expect_event=expect,
-                watch=(watch_close, watch_open and armed),
+                watch=(watch_close, watch_open),
                 t_end=float(seg.t1),
                 closes=closes,
                 **_op_fields(ops[0] if ops else None),
@@ -344,9 +318,8 @@ def _rows(result: SimResult) -> list[dict]:
             rows.append(row)
             if target[CLOSE]:
                 watch_close = False
-            if target[OPEN] or base["gate_opens"]:
+            if target[OPEN]:
                 watch_open = False
-            armed = armed or base["gate_end"]
             rest = ops[1:]
         else:
             rest = ops
@@ -357,7 +330,7 @@ def _rows(result: SimResult) -> list[dict]:
                     kind=INSTANT,
                     target=np.zeros(n_margins, dtype=bool),
                     expect_event=False,
-                    watch=(watch_close, watch_open and armed),
+                    watch=(watch_close, watch_open),
                     t_end=float(seg.t1),
                     closes=False,
                     **_op_fields(op),

@@ -75,11 +75,35 @@ def _star_points(arrays, ne, a, br, n_faces):
     )
 
 
-def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound) -> float:
+def _gate_fraction(t_open, t_a, t_b) -> float:
+    """Where on the step `(t_a, t_b]` the open stop is armed: `s` with `t(s) = t_open`
+    (`<= 0`: armed before the step; `> 1`: after it)."""
+    if t_open <= t_a:
+        return -np.inf
+    return (t_open - t_a) / (t_b - t_a) if t_b > t_a else np.inf
+
+
+def _open_root(c0, c1, c2, s_open) -> float:
+    """The first `s` in `(0, 1]` where the opening margin, the level's `c0 + c1 s + c2 s^2`
+    armed at `s_open` (`vmjax.dynamics.internal.open_margin`), reaches zero."""
+    if s_open > 1:
+        return np.inf
+    if s_open <= 0:  # armed before the step (a level met at its start: round-off, crossed there)
+        return 0.0 if c0 <= 0 else float(first_root(np.array(c0), np.array(c1), np.array(c2)))
+    v = c0 + c1 * s_open + c2 * s_open * s_open
+    if v <= 0:  # above the level when the stop is armed: it stops there
+        return s_open
+    # The level's first crossing after `s_open`, on the quadratic about `s_open`.
+    r = float(first_root(np.array(v), np.array(c1 + 2.0 * c2 * s_open), np.array(c2)))
+    return s_open + r if r <= 1.0 - s_open else np.inf
+
+
+def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound, times) -> float:
     """The first `s` in `(0, 1]` at which one of the given stop conditions is met on
-    `x_a + s u`; 1 if none is found (round-off at the step's end, where the round saw it
-    met)."""
-    close, opn, m0 = levels
+    `x_a + s u` (the step over `times = (t_a, t_b)`); 1 if none is found (round-off at the
+    step's end, where the round saw it met)."""
+    close, opn, m0, t_open = levels
+    s_open = _gate_fraction(t_open, *times)
     arrays = net.arrays()
     ne = int(arrays["n_edges"])
     e = arrays["edges"][:ne]
@@ -100,8 +124,7 @@ def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound)
             c0 = a0 - close
             roots.append(0.0 if c0 <= 0 else first_root(np.array(c0), np.array(a1), np.array(a2)))
         if np.isfinite(opn):
-            c0 = opn - a0
-            roots.append(0.0 if c0 <= 0 else first_root(np.array(c0), np.array(-a1), np.array(-a2)))
+            roots.append(_open_root(opn - a0, -a1, -a2, s_open))
     if t1 or watch_folds:
         a0, b0, ar0, br0 = edge_corners(x_a, arrays, ne)
         ua, ub = u[e[:, 0]], u[e[:, 1]]
@@ -129,16 +152,18 @@ def _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound)
             roots.append(_min(np.atleast_1d(first_root(c0, c1, c2))))
     s = min(roots, default=np.inf)
     if measure == "perimeter" and w:
-        s = _bisect_perimeter(net, x_a, u, min(s, 1.0), close, opn)
+        s = _bisect_perimeter(net, x_a, u, min(s, 1.0), levels, s_open)
     return s if np.isfinite(s) else 1.0
 
 
-def _bisect_perimeter(net, x_a, u, s_hi, close, opn) -> float:
-    """The first crossing of the perimeter levels in `(0, s_hi]` (bisection); `s_hi` if none."""
+def _bisect_perimeter(net, x_a, u, s_hi, levels, s_open) -> float:
+    """The first crossing of the perimeter levels in `(0, s_hi]` (bisection; the opening level
+    armed from `s_open`); `s_hi` if none."""
+    close, opn, m0, _ = levels
 
     def margin(s):
         m = net.wound_measures(x_a + s * u)[1]
-        return min(m - close, opn - m)
+        return min(m - close, max(opn - m, m0 * (s_open - s)))
 
     if margin(s_hi) > 0:
         return s_hi
@@ -149,13 +174,14 @@ def _bisect_perimeter(net, x_a, u, s_hi, close, opn) -> float:
     return hi
 
 
-def _mask(net, x, levels, l_min, measure, t1, watch_folds, np_dtype) -> np.ndarray:
-    """`(t1, closed, opened, fold)` from the margins at `x`, as `segment_impl` recognises them."""
+def _mask(net, x, t, levels, l_min, measure, t1, watch_folds, np_dtype) -> np.ndarray:
+    """`(t1, closed, opened, fold)` from the margins at `(t, x)`, as `segment_impl` recognises
+    them."""
     hit = 1e-6 if np_dtype == np.float64 else 1e-3
-    close, opn, m0 = levels
+    close, opn, m0, t_open = levels
     m = net.wound_measures(x)[0 if measure == "area" else 1]
     closed = (m - close) / m0 <= hit
-    opened = (opn - m) / m0 <= hit and not closed
+    opened = max((opn - m) / m0, t_open - t) <= hit and not closed
     arrays = net.arrays()
     ne = int(arrays["n_edges"])
     mask = np.array([False, closed, opened, False])
@@ -191,7 +217,8 @@ def locate_stop(
     """The stop of a member whose round ended on a crossing over the step `(t_a, t_b]` from
     positions `x_a` to `x_b` (`(V, 2)` float64): a `StopPoint`.
 
-    `levels` are the member's `(closure level, opening level, measure scale)`; `wound`, `t1`
+    `levels` are the member's `(closure level, opening level, measure scale, t_open)` (the
+    opening level armed from `t_open`: `open_margin`); `wound`, `t1`
     and `watch_folds` say which conditions to locate (those the round saw met at the step's
     end: the wound's levels, the shortest T1-eligible edge, the fold watch); `np_dtype` is the
     run's precision (the time and the positions are interpolated in it, as the round's diffrax
@@ -199,14 +226,15 @@ def locate_stop(
     (a T1 only if `use_t1`: the run performs T1s).
     """
     u = x_b - x_a
-    s = _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound)
+    times = (t_a, t_b)
+    s = _first_crossing(net, x_a, u, levels, l_min, measure, t1, watch_folds, wound, times)
     ta, tb = np_dtype(t_a), np_dtype(t_b)
     t = ta + np_dtype(s) * (tb - ta)
     stop = StopPoint(float(t), None, None, float(ta), float(tb))
     c = np_dtype(stop.coeff(t))
     xa = x_a.astype(np_dtype)
     stop.x = (xa + c * (x_b.astype(np_dtype) - xa)).astype(np.float64)
-    stop.mask = _mask(net, stop.x, levels, l_min, measure, use_t1, True, np_dtype)
+    stop.mask = _mask(net, stop.x, stop.t, levels, l_min, measure, use_t1, True, np_dtype)
     return stop
 
 

@@ -50,9 +50,10 @@ class RoundState(eqx.Module):
     axis; numpy buffers on the host, updated in place between rounds).
 
     **Fields:** `t` (the member's time), `t_next` (the next step's end, fixed-step rounds),
-    `t_end` (the end of its current segment: `t_max`, or the time a tension profile settles and
-    the open stop is armed) and `t_clip` (`t_end` less 100 ulps, where diffrax rounds a step's
-    end to `t_end`), `dt` (its Euler step: the accuracy watch may have refined it), the
+    `t_end` (the end of its current segment: `t_max`) and `t_clip` (`t_end` less 100 ulps,
+    where diffrax rounds a step's end to `t_end`), `t_open` (when its open stop is armed: a
+    tension profile's `t_settled`, `-inf` for a constant; `open_margin`), `dt` (its Euler
+    step: the accuracy watch may have refined it), the
     wound's `close` and `open` levels and its measure scale `m0`, the model's `gamma`, `p0`
     and `k`, `tension`: the wound tension as an `AbstractTension`
     whose leaves carry the members' axis (a constant lambda_W is the `Ramp` from lambda_W to
@@ -65,6 +66,7 @@ class RoundState(eqx.Module):
     t_next: jax.Array
     t_end: jax.Array
     t_clip: jax.Array
+    t_open: jax.Array
     dt: jax.Array
     close: jax.Array
     open: jax.Array
@@ -258,9 +260,10 @@ def _energy(bt: _Batch, y, par):
     return energy, (jax.tree.map(jax.lax.stop_gradient, g), stars)
 
 
-def _step(bt: _Batch, y, par, levels, l_min):
+def _step(bt: _Batch, y, t, par, levels, l_min):
     """The forces `-dF/dr` of every member, `(V, 2, B)`, by `jax.grad` of `_energy`, and values
-    `(3, B)` with the signs of `segment_impl`'s stop conditions (the wound's levels, the shortest
+    `(3, B)` at the members' times `t` with the signs of `segment_impl`'s stop conditions (the
+    wound's levels, the opening one armed from `t_open`, the shortest
     T1-eligible edge, the fold watch; `inf` where not watched): the event's condition, their
     minimum, is positive while none is met. Also the wound's vertex cycle.
 
@@ -271,11 +274,12 @@ def _step(bt: _Batch, y, par, levels, l_min):
     cfg = bt.cfg
     grad, (g, stars) = jax.grad(lambda v: _energy(bt, v, par), has_aux=True)(y)
     forces = -grad * bt.mobile
-    close, opn, m0 = levels
+    close, opn, m0, t_open = levels
     p, q = _wound(bt, y)
     m = _wound_measures(bt, p, q)[0 if cfg.measure == "area" else 1]
     inf = jnp.full_like(m, jnp.inf)
-    signs = [jnp.minimum((m - close) / m0, (opn - m) / m0), inf, inf]
+    # The opening level is armed from `t_open` on (`vmjax.dynamics.internal.open_margin`).
+    signs = [jnp.minimum((m - close) / m0, jnp.maximum((opn - m) / m0, t_open - t)), inf, inf]
     if cfg.use_t1:
         l2 = jnp.min(jnp.where(bt.t1_ok, g.l2, jnp.inf), axis=0)
         signs[1] = (l2 - l_min * l_min) / (l_min * l_min)
@@ -375,7 +379,7 @@ class _Round:
         self.n_b = self.y0.shape[-1]
         self.topo, self.state = topo, state
         self.bt = _Batch(cfg, topo, self.n_b)
-        self.levels = (state.close, state.open, state.m0)
+        self.levels = (state.close, state.open, state.m0, state.t_open)
 
     def start(self, t, y):
         """The step controller's state and first step end of segments starting at `t`."""
@@ -420,7 +424,7 @@ class _Round:
         if cfg.device_stars:
             bt = bt.with_stars(c["star_l"], c["star_r"])
         par = (st.gamma, st.p0, tension_values(st, c["t"]), st.k)
-        forces, signs, w = _step(bt, c["y"], par, self.levels, self.l_min)
+        forces, signs, w = _step(bt, c["y"], c["t"], par, self.levels, self.l_min)
         sign = jnp.min(signs, axis=0)
         i, t_max = c["i"], st.t_end
         check = c["run"] & c["pending"]

@@ -28,8 +28,9 @@ ROUND_OUTPUTS = ("t_end", "y", "obs", "obs_end", "mask", "result", "ok", "budget
 def _member_segment(cfg, l_min, ts, y0, topo, st: RoundState):
     params = Params(gamma=st.gamma, p0=st.p0, lambda_w=st.tension, k=st.k)
     out = segment_impl(
-        cfg, y0, st.t, st.t_end, topo, params, st.close, st.open, st.m0, l_min, ts, ts[:1]
-    )
+        cfg, y0, st.t, st.t_end, topo, params, st.close, st.open, st.m0, l_min, ts, ts[:1],
+        st.t_open,
+    )  # fmt: skip
     return {k: out[k] for k in ROUND_OUTPUTS}
 
 

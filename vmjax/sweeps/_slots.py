@@ -212,6 +212,7 @@ class SlotPool:
             t_next=full(t_max),
             t_end=full(t_max),
             t_clip=full(clip_floor(t_max, np_dtype)),
+            t_open=full(-np.inf),
             dt=full(1.0 if opts.dt is None else opts.dt),
             close=full(-np.inf),
             open=full(np.inf),
@@ -277,10 +278,12 @@ class SlotPool:
         self.fresh[i] = mem.fresh
 
     def set_end(self, i: int, mem: Member) -> None:
-        """Slot `i`'s segment end: `t_max`, or the time its open stop is armed."""
-        t_end = mem.st.gate(self.opts.t_max)
+        """Slot `i`'s segment end (`t_max`) and the time its open stop is armed (a tension
+        profile's `t_settled`: part of the segment's event, `open_margin`)."""
+        t_end = self.opts.t_max
         self.buffers["t_end"][i] = t_end
         self.buffers["t_clip"][i] = clip_floor(t_end, self.opts.np_dtype)
+        self.buffers["t_open"][i] = mem.st.open_from
 
     def store(self, res: dict) -> None:
         """Take a fixed-step round's state of every slot (positions, times, controller) and
@@ -407,7 +410,7 @@ def advance_fixed(mem: Member, i: int, res: dict, pool: SlotPool, opts: RunOptio
     t_start, mem.t = mem.t, float(res["times"][i, 0])
     stopped = bool(flags[1])
     finite = bool(res["finite"][i])
-    at_end = mem.t >= float(pool.state.t_end[i]) * (1 - 1e-12)  # t_max, or the open gate
+    at_end = mem.t >= float(pool.state.t_end[i]) * (1 - 1e-12)  # t_max
     if not (stopped or at_end or not finite or mem.n_steps > opts.max_steps):
         return False  # goes on: its state stays in the pool's buffers
     mem.x = _positions(res["y"][i], mem)
@@ -417,7 +420,7 @@ def advance_fixed(mem: Member, i: int, res: dict, pool: SlotPool, opts: RunOptio
         return True
     mask = np.zeros(4, dtype=bool)
     if stopped:
-        levels = (mem.st.close_level, mem.st.open_level, mem.m0)
+        levels = (mem.st.close_level, mem.st.open_level, mem.m0, mem.st.open_from)
         met = flags[2:5] > 0
         stop = locate_stop(
             mem.net,
@@ -491,8 +494,6 @@ def _act(mem: Member, mask, t_start: float, t_end: float, opts: RunOptions) -> N
             changed = check_folds(mem.st, mem.net, mem.x, t_end, opts.invalid_tissue)
         if changed:
             mem.reload = True
-    if mem.st.outcome is None and t_end >= mem.st.open_from:  # a tension profile has settled
-        mem.st.arm_open(t_end, mem.net.wound_measures(mem.x)[opts.k_measure], True)
     # A round that ends on an event at its start time without a recognised condition would
     # repeat forever: count such rounds and give up after a few.
     mem.stalled = mem.stalled + 1 if (t_end <= t_start and not ops and not mask.any()) else 0

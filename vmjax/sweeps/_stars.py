@@ -97,8 +97,8 @@ def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, meas
 
     `topo` holds the member's own topology arrays (`edges`, `left`, `right`, `t1_ok`, `wound`,
     `watch_left`, `watch_right`, `n_cells` as the wound's face), `star_l`, `star_r` its star
-    weights, `levels` its `(close, open, m0)`, `hit` the tolerance that recognises a
-    condition (`_stop_mask`'s).
+    weights, `levels` its `(close, open, m0, t_open)` (the opening level armed from `t_open`),
+    `hit` the tolerance that recognises a condition (`_stop_mask`'s).
 
     **Returns:** `(ok, t, x, star_l, star_r)`: `ok` when the member may go on from `(t, x)`
     with the new weights (no condition but the fold watch's at the crossing, and at most one
@@ -134,9 +134,9 @@ def answer_star(x0, x1, t0, t1, t_end, topo, star_l, star_r, levels, l_min, meas
     c = jnp.where(t1 == t0, 0.0, (t - t0) / jnp.where(t1 == t0, 1.0, t1 - t0)).astype(dtype)
     x = x0 + c * (x1 - x0)
     # The conditions there (`_stop_mask`): the wound's levels and a T1 edge go to the host.
-    close, opn, m0 = levels
+    close, opn, m0, t_open = levels
     m = _wound_measure(x, topo, measure, images)
-    other = ((m - close) / m0 <= hit) | ((opn - m) / m0 <= hit)
+    other = ((m - close) / m0 <= hit) | (jnp.maximum((opn - m) / m0, t_open - t) <= hit)
     a, b, ar, br = _corners(x, e0, e1, images)
     d = b - a
     l2 = jnp.min(jnp.where(topo["t1_ok"], jnp.sum(d * d, axis=1), jnp.inf))
