@@ -452,13 +452,16 @@ def test_opening_when_the_tension_settles_moves_with_it():
     """A wound above the open level when its tension settles opens at t_settled itself (the
     event's root): d t_final / d(t_on, t_ramp) = (1, 3) and the area there moves as central
     differences of `simulate` re-run say."""
-    tissue = vmjax.make_wound(vmjax.hexagonal_tissue(9, 9), 4)
+    tissue = vmjax.make_wound(vmjax.voronoi_tissue(64, 1), 1)  # it opens with 15 T1s
     x0 = np.array([0.0, 0.2, 4.0, 0.3])
 
     def params(x):
         return vmjax.Params(1.429, 3.0, vmjax.Ramp(x[0], x[1], x[2], x[3]))
 
-    result = vmjax.simulate(tissue, params(x0), 15.0, **TIGHT)
+    # (A symmetric hexagonal tissue's T1s come in pairs at one time, whose order the
+    # replay's validity check cannot tell apart: an irregular one.)
+    opts = TIGHT
+    result = vmjax.simulate(tissue, params(x0), 15.0, **opts)
     assert result.outcome == "open" and result.t_final == pytest.approx(4.9, abs=1e-9)
     rec = record(result)
 
@@ -472,7 +475,8 @@ def test_opening_when_the_tension_settles_moves_with_it():
     for i in (1, 2, 3):
         e = np.zeros(4)
         e[i] = 1e-4
-        runs = [vmjax.simulate(tissue, params(x0 + d), 15.0, **TIGHT) for d in (e, -e)]
+        runs = [vmjax.simulate(tissue, params(x0 + d), 15.0, **opts) for d in (e, -e)]
+        assert [_ops(r) for r in runs] == [_ops(result)] * 2, "schedule changed"
         fd = (runs[0].wound_area[-1] - runs[1].wound_area[-1]) / 2e-4
         np.testing.assert_allclose(float(J[1, i]), fd, rtol=1e-4)
 
