@@ -53,6 +53,29 @@ NUMBA_DT = {"default": 1e-2, "matched": 3e-4}
 VMJAX_RTOL = {"default": 1e-8, "matched": 1e-6}
 
 
+def _timing_fields(t_import, first, warm) -> dict:
+    """The first and warm fits' times (the first compilation: the first less the fastest warm)."""
+    return {
+        "import_s": t_import,
+        "first_fit_s": first,
+        "warm_fit_s": warm,
+        "first_compilation_s": first - min(warm) if warm else None,
+    }
+
+
+def _fit_fields(res) -> dict:
+    """What a benchmark row keeps of a `FitResult`."""
+    return {
+        "estimates": res.estimates,
+        "stderr": res.stderr,
+        "cost": res.cost,
+        "status": res.status,
+        "converged": res.converged,
+        "n_iterations": res.n_iterations,
+        "n_rerecords": res.n_rerecords,
+    }
+
+
 def _first_and_warm(vmjax, data, tissue, kw, repeat_warm):
     """One fit from a cold start and `repeat_warm` more: `(first result, last result, the first
     one's seconds, the warm ones' seconds)`."""
@@ -157,17 +180,8 @@ def _fit_vmjax(case, folder, rtol, repeat_warm, cache=None):
         vmjax.simulate(tissue, truth, float(1.5 * t[-1]), **opts)
         t_sim.append(time.perf_counter() - t0)
     return {
-        "import_s": t_import,
-        "first_fit_s": first,
-        "warm_fit_s": warm,
-        "first_compilation_s": first - min(warm) if warm else None,
-        "estimates": res.estimates,
-        "stderr": res.stderr,
-        "cost": res.cost,
-        "status": res.status,
-        "converged": res.converged,
-        "n_iterations": res.n_iterations,
-        "n_rerecords": res.n_rerecords,
+        **_timing_fields(t_import, first, warm),
+        **_fit_fields(res),
         "warm_same_estimates": bool(
             all(
                 (a is None and b is None) or abs(a - b) <= 1e-8 * max(1.0, abs(a))
@@ -304,20 +318,11 @@ def _fit_vmjax_ramp(folder, rtol, repeat_warm, profile_points=15):
     prof = again.profile("t_on", n=profile_points)
     t_profile = time.perf_counter() - t0
     return {
-        "import_s": t_import,
-        "first_fit_s": first,
-        "warm_fit_s": warm,
-        "first_compilation_s": first - min(warm) if warm else None,
+        **_timing_fields(t_import, first, warm),
         "profile_s": t_profile,
         "profile_points": len(prof["grid"]),
         "profile": prof,
-        "estimates": res.estimates,
-        "stderr": res.stderr,
-        "cost": res.cost,
-        "status": res.status,
-        "converged": res.converged,
-        "n_iterations": res.n_iterations,
-        "n_rerecords": res.n_rerecords,
+        **_fit_fields(res),
     }
 
 
