@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import vmjax
 from vmjax.cli import main
@@ -79,3 +80,17 @@ def test_periodic_errors(tmp_path, capsys):
     assert main(["simulate", "--network", str(path), "--periodic", "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert "--periodic" in err and "fixed outer ring" in err
+
+
+def test_animate_a_periodic_run(tmp_path, capsys):
+    """`vmjax animate` re-runs a periodic record (the box and the seam's offsets come back from
+    the saved tissue) and draws its frames: the re-run reproduces the record."""
+    out = tmp_path / "run"
+    assert (
+        main(["simulate", "--periodic", "--rows", "8", "--cols", "6", *RUN, "--out", str(out)]) == 0
+    )
+    gif = tmp_path / "wound.gif"
+    assert main(["animate", str(out), "--out", str(gif), "--frames", "4"]) == 0
+    with Image.open(gif) as im:
+        assert im.n_frames == 4
+    assert "4 frames" in capsys.readouterr().out
