@@ -123,10 +123,8 @@ def margins(
     close_level, open_level, m_scale = levels
     m = wound_measures(y, topo)[k_measure]
     close = jnp.where(watch[CLOSE], (m - close_level) / m_scale, jnp.inf)
-    opening = (open_level - m) / m_scale
-    if t_open is not None:
-        opening = open_margin(m, open_level, m_scale, t, t_open)
-    opened = jnp.where(watch[OPEN], opening, jnp.inf)
+    t_open = -jnp.inf if t_open is None else t_open
+    opened = jnp.where(watch[OPEN], open_margin(m, open_level, m_scale, t, t_open), jnp.inf)
     d = edge_vectors(y, topo)
     l2 = d[0] * d[0] + d[1] * d[1]
     lmin2 = l_min * l_min
