@@ -357,7 +357,7 @@ def _periodic_arrays(edges, e_cap, inv, fwd, sizes, box, offsets, dtype) -> dict
         if callable(offsets):
             off[:n_edges] = offsets(edges)
         else:
-            off[:n_edges] = [offsets[(int(p), int(q))] for p, q in edges]
+            off[:n_edges] = [offsets[pq] for pq in map(tuple, np.asarray(edges).tolist())]
     n_dir = np.where(fwd[:, None], off[inv], -off[inv])
     frames = face_frames(n_dir, sizes)
     frame_left = np.zeros((e_cap, 2), dtype=np.int32)

@@ -643,13 +643,19 @@ def t1_positions(xu, xv, l_new, shift=None):
 def _tissue_offsets(tissue: Tissue) -> dict[tuple[int, int], tuple[int, int]]:
     """The integer image offsets of a periodic tissue's edges `(a, b)`, `a < b` (minimum
     images of its wrapped vertices)."""
-    pairs = {
-        (min(p, q), max(p, q))
-        for f in list(tissue.cells) + [tuple(tissue.wound)]
-        for p, q in zip(f, tuple(f[1:]) + tuple(f[:1]))
-    }
-    if not pairs:
+    faces = [f for f in list(tissue.cells) + [tuple(tissue.wound)] if len(f)]
+    if not faces:
         return {}
-    e = np.array(sorted(pairs), dtype=np.int64)
-    n = edge_offsets(tissue.vertices, e, tissue.box)
-    return {(int(p), int(q)): (int(a), int(b)) for (p, q), (a, b) in zip(e, n)}
+    # Every face's edges at once, as sorted unique pairs `lo * V + hi` (this runs for every
+    # periodic `Network`, i.e. every `simulate`).
+    start, end = [], []
+    for f in faces:
+        f = list(f)
+        start += f
+        end += f[1:] + f[:1]
+    s, t = np.array(start, dtype=np.int64), np.array(end, dtype=np.int64)
+    n_v = len(tissue.vertices)
+    key = np.unique(np.minimum(s, t) * n_v + np.maximum(s, t))
+    e = np.stack([key // n_v, key % n_v], axis=1)
+    n = np.asarray(edge_offsets(tissue.vertices, e, tissue.box), dtype=np.int64)
+    return dict(zip(map(tuple, e.tolist()), map(tuple, n.tolist())))
